@@ -1,0 +1,1 @@
+"""The ``benchmark`` CLI and experiment orchestration (configs and presets, run, eval, plots)."""

@@ -1,0 +1,63 @@
+"""The ``benchmark`` command line: one sub-command module per verb under ``benchmark.commands``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from scene_import.errors import AstarNavError
+from scene_import.paths import DEFAULT_DATA_ROOT, ENV_VAR
+
+# verb modules, in the order ``benchmark --help`` lists them
+COMMAND_MODULES = ("run", "scenes", "episodes", "vae", "eval", "submit", "leaderboard", "perf")
+
+
+def common_parser() -> argparse.ArgumentParser:
+    """Options every verb takes."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--data-root",
+        default=None,
+        metavar="DIR",
+        help=f"where scenes, runs and the leaderboard live (default: ${ENV_VAR} or {DEFAULT_DATA_ROOT})",
+    )
+    return common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="benchmark",
+        description="astar-nav-bench: RGB-D PointNav with A* curricula on SAPIEN/ManiSkill3",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    common = common_parser()
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"benchmark.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"benchmark.commands.{name}":
+                raise
+            continue
+        module.register(sub, common)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except AstarNavError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per ``benchmark`` verb; each has ``register(subparsers, common)``."""

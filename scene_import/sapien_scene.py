@@ -1,0 +1,100 @@
+"""Load a scene bundle into SAPIEN (visual + static collision, lighting) and render RGB-D views."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bundle import SceneBundle
+from .render_device import require_render_device
+
+CAMERA_HEIGHT = 1.25
+CAMERA_FOV_DEG = 79.0
+MAX_DEPTH = 10.0  # meters; depth beyond (or sky) reads as MAX_DEPTH
+
+
+def add_lighting(scene) -> None:
+    """Ambient light plus two directional lights: even enough that every room is visible."""
+    scene.set_ambient_light([0.55, 0.55, 0.55])
+    scene.add_directional_light([0.3, 0.2, -1.0], [0.7, 0.7, 0.7])
+    scene.add_directional_light([-0.4, -0.3, -1.0], [0.3, 0.3, 0.3])
+
+
+def load_bundle_scene(bundle: SceneBundle, collision: bool = True):
+    """A new ``sapien.Scene`` with the bundle's mesh as one static actor and lights."""
+    require_render_device()
+    import sapien
+
+    scene = sapien.Scene()
+    builder = scene.create_actor_builder()
+    builder.add_visual_from_file(str(bundle.mesh_path))
+    if collision:
+        builder.add_nonconvex_collision_from_file(str(bundle.mesh_path))
+    builder.build_static(name=bundle.name)
+    add_lighting(scene)
+    return scene
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """wxyz quaternion of a rotation by ``yaw`` radians about +z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+@dataclass
+class RGBDFrame:
+    rgb: np.ndarray  # uint8 (H, W, 3)
+    depth: np.ndarray  # float32 meters (H, W, 1), clipped to max_depth, sky = max_depth
+
+
+def picture_to_frame(color: np.ndarray, position: np.ndarray, max_depth: float = MAX_DEPTH) -> RGBDFrame:
+    """SAPIEN ``Color`` and ``Position`` pictures -> uint8 RGB and metric depth (-z in camera space)."""
+    rgb = (np.clip(color[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
+    depth = -position[..., 2:3]
+    depth = np.where(position[..., 3:4] >= 1.0, max_depth, depth)
+    return RGBDFrame(rgb=rgb, depth=np.clip(depth, 0.0, max_depth).astype(np.float32))
+
+
+class RGBDCamera:
+    """A pinhole RGB-D camera (79 deg fov) placed at floor + 1.25 m, looking along a yaw."""
+
+    def __init__(self, scene, width: int = 64, height: int = 64, fov_deg: float = CAMERA_FOV_DEG,
+                 max_depth: float = MAX_DEPTH, name: str = "rgbd") -> None:
+        self.scene = scene
+        self.max_depth = max_depth
+        self.camera = scene.add_camera(name, width, height, np.deg2rad(fov_deg), 0.05, max_depth + 5.0)
+
+    def set_pose(self, xy: np.ndarray, yaw: float, z: float) -> None:
+        """Place the camera at world (x, y, z) looking along ``yaw`` (x forward, y left, z up)."""
+        import sapien
+
+        self.camera.set_local_pose(sapien.Pose([float(xy[0]), float(xy[1]), float(z)], yaw_quat(yaw)))
+
+    def render(self) -> RGBDFrame:
+        self.scene.update_render()
+        self.camera.take_picture()
+        return picture_to_frame(self.camera.get_picture("Color"), self.camera.get_picture("Position"), self.max_depth)
+
+    def intrinsic(self) -> np.ndarray:
+        return np.asarray(self.camera.get_intrinsic_matrix(), dtype=np.float64)
+
+    def extrinsic_cv(self) -> np.ndarray:
+        """World -> camera, OpenCV convention, 4x4."""
+        ext = np.eye(4)
+        ext[:3] = np.asarray(self.camera.get_extrinsic_matrix(), dtype=np.float64)
+        return ext
+
+
+class BundleViewer:
+    """A bundle loaded in SAPIEN with one RGB-D camera: ``view(xy, yaw)`` renders a frame."""
+
+    def __init__(self, bundle: SceneBundle, width: int = 64, height: int = 64, fov_deg: float = CAMERA_FOV_DEG,
+                 max_depth: float = MAX_DEPTH) -> None:
+        self.bundle = bundle
+        self.scene = load_bundle_scene(bundle, collision=False)
+        self.camera = RGBDCamera(self.scene, width, height, fov_deg, max_depth)
+        self.eye_z = bundle.navmap.floor_z + CAMERA_HEIGHT
+
+    def view(self, xy: np.ndarray, yaw: float) -> RGBDFrame:
+        self.camera.set_pose(xy, yaw, self.eye_z)
+        return self.camera.render()

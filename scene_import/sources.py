@@ -1,0 +1,72 @@
+"""Bundle sources: procedural homes and mesh files (.glb, .gltf, .obj, .ply) with --up and --scale."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .bundle import SceneBundle, sha256_file, write_bundle
+from .errors import SceneError
+from .navmap import NavMapConfig
+from .paths import existing_file
+from .procedural import build_home
+
+MESH_FORMATS = (".glb", ".gltf", ".obj", ".ply")
+Y_UP_TO_Z_UP = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
+
+
+def build_procedural(family: str = "quantico", seed: int = 0, name: str | None = None,
+                     data_root: str | Path | None = None, overwrite: bool = False,
+                     config: NavMapConfig = NavMapConfig()) -> SceneBundle:
+    """Generate a procedural home and write it as a bundle (default name ``<family>-<seed>``)."""
+    scene, info = build_home(family, seed)
+    return write_bundle(
+        name or f"{family}-{seed}", scene, {"kind": "procedural", "family": family, "seed": seed},
+        data_root=data_root, config=config, overwrite=overwrite,
+        extra={"up": "z", "scale": 1.0, "layout": info},
+    )
+
+
+def load_mesh_file(path: str | Path) -> trimesh.Scene:
+    """Read a mesh file as a trimesh scene; SceneError naming the file for a bad format or content."""
+    p = existing_file(path, "mesh file")
+    if p.suffix.lower() not in MESH_FORMATS:
+        raise SceneError(f"{p}: unsupported mesh format {p.suffix!r} (supported: {', '.join(MESH_FORMATS)})")
+    try:
+        scene = trimesh.load(p, force="scene")
+    except Exception as exc:
+        raise SceneError(f"{p}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
+    if len(scene.geometry) == 0 or sum(len(getattr(g, "faces", [])) for g in scene.geometry.values()) == 0:
+        raise SceneError(f"{p}: mesh is empty (no triangles)")
+    return scene
+
+
+def to_z_up(scene: trimesh.Scene, up: str, scale: float) -> trimesh.Scene:
+    """Turn a y-up scene z-up (SAPIEN does not) and scale it to meters."""
+    if up not in ("y", "z"):
+        raise SceneError(f"--up must be 'y' or 'z', not {up!r}")
+    if not np.isfinite(scale) or not (1e-4 <= scale <= 1e4):
+        raise SceneError(f"--scale {scale} is absurd (allowed: 1e-4 to 1e4)")
+    transform = np.diag([scale, scale, scale, 1.0])
+    if up == "y":
+        transform = transform @ Y_UP_TO_Z_UP
+    scene = scene.copy()
+    scene.apply_transform(transform)
+    return scene
+
+
+def import_mesh(path: str | Path, name: str, up: str = "z", scale: float = 1.0,
+                data_root: str | Path | None = None, overwrite: bool = False,
+                config: NavMapConfig = NavMapConfig(), source_kind: str = "mesh") -> SceneBundle:
+    """Import a mesh file as a bundle; the source file's sha256, up axis and scale are recorded."""
+    p = existing_file(path, "mesh file")
+    scene = to_z_up(load_mesh_file(p), up, scale)
+    try:
+        return write_bundle(
+            name, scene, {"kind": source_kind, "path": str(p), "sha256": sha256_file(p)},
+            data_root=data_root, config=config, overwrite=overwrite, extra={"up": up, "scale": scale},
+        )
+    except SceneError as exc:
+        raise SceneError(f"{p}: {exc}") from exc
