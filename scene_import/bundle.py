@@ -18,6 +18,7 @@ from .navmap import NavMap, NavMapConfig, compute_navmap
 from .paths import check_name, scenes_dir
 
 FORMAT_VERSION = 1
+MAX_EXTENT_M = 200.0  # larger than any building we expect; catches meshes in mm or cm
 FILES = ("scene.json", "mesh.glb", "navmap.npz")
 
 
@@ -35,7 +36,11 @@ def as_mesh(scene_or_mesh: trimesh.Scene | trimesh.Trimesh) -> trimesh.Trimesh:
     if isinstance(scene_or_mesh, trimesh.Scene):
         if len(scene_or_mesh.geometry) == 0:
             raise SceneError("mesh is empty (no geometry)")
-        mesh = scene_or_mesh.to_geometry() if hasattr(scene_or_mesh, "to_geometry") else scene_or_mesh.dump(concatenate=True)
+        mesh = (
+            scene_or_mesh.to_geometry()
+            if hasattr(scene_or_mesh, "to_geometry")
+            else scene_or_mesh.dump(concatenate=True)
+        )
     else:
         mesh = scene_or_mesh
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
@@ -116,10 +121,8 @@ def write_bundle(
         raise SceneError(f"scene {name!r} already exists at {final} (pass --overwrite to replace it)")
     mesh = as_mesh(scene)
     extent = mesh.bounds[1] - mesh.bounds[0]
-    if not np.all(np.isfinite(extent)) or extent[:2].max() > 500 or extent[:2].max() < 0.5:
-        raise SceneError(
-            f"mesh is {extent.round(3).tolist()} m across: not a building (check --scale and --up)"
-        )
+    if not np.all(np.isfinite(extent)) or extent[:2].max() > MAX_EXTENT_M or extent[:2].max() < 0.5:
+        raise SceneError(f"mesh is {extent.round(3).tolist()} m across: not a building (check --scale and --up)")
     navmap = compute_navmap(mesh, config)
     with atomic_dir(final, overwrite=overwrite) as tmp:
         scene.export(tmp / "mesh.glb")

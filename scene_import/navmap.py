@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 from scipy import ndimage
+from scipy.spatial import cKDTree
 from skimage.measure import label
 
 from .atomic import atomic_file
@@ -189,7 +190,9 @@ def rasterize(points_xy: np.ndarray, origin: np.ndarray, res: float, shape: tupl
     return grid
 
 
-def inside_solids(mesh: trimesh.Trimesh, z: float, origin: np.ndarray, res: float, shape: tuple[int, int]) -> np.ndarray:
+def inside_solids(
+    mesh: trimesh.Trimesh, z: float, origin: np.ndarray, res: float, shape: tuple[int, int]
+) -> np.ndarray:
     """Cells whose centre lies inside a solid in the horizontal section at height ``z``.
 
     Along each grid row, the nearest section crossing on both sides is looked at: a point inside a
@@ -222,6 +225,27 @@ def inside_solids(mesh: trimesh.Trimesh, z: float, origin: np.ndarray, res: floa
     return inside
 
 
+def clearance(
+    walkable: np.ndarray, open_floor: np.ndarray, obstacle_xy: np.ndarray, origin: np.ndarray, res: float
+) -> np.ndarray:
+    """Distance (m) from each walkable cell centre to the nearest obstacle surface point or floor edge.
+
+    Surface points give sub-cell precision (a corridor narrower than the agent closes whatever the grid
+    alignment); the floor's edge and solids are measured on the grid, to the edge of the nearest cell.
+    """
+    out = np.zeros(walkable.shape)
+    cells = np.argwhere(walkable)
+    if len(cells) == 0:
+        return out
+    to_edge = ndimage.distance_transform_edt(open_floor)[cells[:, 0], cells[:, 1]] * res - 0.5 * res
+    centres = origin + (cells + 0.5) * res
+    if len(obstacle_xy):
+        to_surface = cKDTree(obstacle_xy).query(centres, workers=-1)[0]
+        to_edge = np.minimum(to_edge, to_surface)
+    out[cells[:, 0], cells[:, 1]] = to_edge
+    return out
+
+
 def compute_navmap(mesh: trimesh.Trimesh, config: NavMapConfig = NavMapConfig(), margin: float = 0.5) -> NavMap:
     """Navigable map of a z-up, metric mesh; raises SceneError for an empty mesh, no floor or no free space."""
     if mesh is None or len(mesh.faces) == 0:
@@ -229,8 +253,8 @@ def compute_navmap(mesh: trimesh.Trimesh, config: NavMapConfig = NavMapConfig(),
     res = config.resolution
     floor_z = find_floor_z(mesh)
     lo, hi = mesh.bounds[0, :2] - margin, mesh.bounds[1, :2] + margin
-    origin = np.floor(lo / res) * res
-    shape = tuple(np.ceil((hi - origin) / res).astype(int))
+    origin = np.floor(lo / res + 1e-6) * res  # the epsilons keep float noise from shifting the grid
+    shape = tuple(np.ceil((hi - origin) / res - 1e-6).astype(int))
     spacing = res / 3.0
 
     zmin = mesh.triangles[:, :, 2].min(axis=1)
@@ -239,8 +263,8 @@ def compute_navmap(mesh: trimesh.Trimesh, config: NavMapConfig = NavMapConfig(),
     band_faces = np.nonzero((zmax > band_lo) & (zmin < band_hi))[0]
     pts = sample_faces(mesh, band_faces, spacing)
     pts = pts[(pts[:, 2] > band_lo) & (pts[:, 2] < band_hi)]
-    obstacles = rasterize(pts[:, :2], origin, res, shape)
-    obstacles |= inside_solids(mesh, 0.5 * (band_lo + band_hi), origin, res, shape)
+    inside = inside_solids(mesh, 0.5 * (band_lo + band_hi), origin, res, shape)
+    obstacles = rasterize(pts[:, :2], origin, res, shape) | inside
 
     up = mesh.face_normals[:, 2] > 0.9
     floor_faces = np.nonzero(up & (zmax > floor_z - 0.05) & (zmin < band_lo))[0]
@@ -250,8 +274,7 @@ def compute_navmap(mesh: trimesh.Trimesh, config: NavMapConfig = NavMapConfig(),
     floor = ndimage.binary_closing(floor, iterations=2) | floor  # scans leave pinholes
 
     walkable = floor & ~obstacles
-    clearance = ndimage.distance_transform_edt(walkable) * res
-    free = clearance >= config.agent_radius - 1e-9
+    free = walkable & (clearance(walkable, floor & ~inside, pts[:, :2], origin, res) >= config.agent_radius)
     if not free.any():
         raise SceneError(
             f"mesh has no free space for an agent of radius {config.agent_radius} m at floor height {floor_z:.2f} m"

@@ -93,7 +93,9 @@ def shared_edge(a: Room, b: Room) -> tuple[str, str, float, float] | None:
 
 def place_doors(rng: np.random.Generator, rooms: list[Room], extra_door_p: float = 0.35) -> list[tuple[int, int]]:
     """Doorways (0.85-1.1 m) on a random spanning tree of the room adjacency graph, plus a few extra."""
-    edges = [(i, j, e) for i in range(len(rooms)) for j in range(i + 1, len(rooms)) if (e := shared_edge(rooms[i], rooms[j]))]
+    edges = [
+        (i, j, e) for i in range(len(rooms)) for j in range(i + 1, len(rooms)) if (e := shared_edge(rooms[i], rooms[j]))
+    ]
     order = rng.permutation(len(edges))
     parent = list(range(len(rooms)))
 
@@ -125,7 +127,10 @@ def hsv(h: float, s: float, v: float) -> list[float]:
 
 def material(rgba: list[float], image: Image.Image | None = None) -> trimesh.visual.material.PBRMaterial:
     return trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[int(round(255 * c)) for c in rgba], baseColorTexture=image, metallicFactor=0.0, roughnessFactor=0.9
+        baseColorFactor=[int(round(255 * c)) for c in rgba],
+        baseColorTexture=image,
+        metallicFactor=0.0,
+        roughnessFactor=0.9,
     )
 
 
@@ -294,7 +299,9 @@ def build_home(family: str = "quantico", seed: int = 0) -> tuple[trimesh.Scene, 
                 walls.append(box(lo, hi, wall))
                 if lo[2] == 0.0:  # a dado rail: a darker band at 0.9-1.0 m, one more cue per room
                     inset = np.array([0.01 if side in "WE" else 0, 0.01 if side in "SN" else 0, 0])
-                    trims.append(box(np.array([lo[0], lo[1], 0.9]) - inset, np.array([hi[0], hi[1], 1.0]) + inset, trim))
+                    trims.append(
+                        box(np.array([lo[0], lo[1], 0.9]) - inset, np.array([hi[0], hi[1], 1.0]) + inset, trim)
+                    )
         parts += walls + trims
         parts.append(box((room.x0, room.y0, WALL_HEIGHT), (room.x1, room.y1, WALL_HEIGHT + 0.05), ceiling))
         pieces = place_furniture(rng, room, fam)

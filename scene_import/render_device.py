@@ -38,7 +38,10 @@ def require_render_device() -> None:
     icd = os.environ.get("VK_ICD_FILENAMES")
     if icd and not all(Path(p).exists() for p in icd.split(":")):
         raise AstarNavError(f"VK_ICD_FILENAMES names a missing file ({icd}).\n{INSTALL_HINT}")
-    if not any(Path(d).exists() for d in ("/usr/lib/x86_64-linux-gnu/libvulkan.so.1", "/usr/lib/aarch64-linux-gnu/libvulkan.so.1")):
+    if not any(
+        Path(d).exists()
+        for d in ("/usr/lib/x86_64-linux-gnu/libvulkan.so.1", "/usr/lib/aarch64-linux-gnu/libvulkan.so.1")
+    ):
         raise AstarNavError(f"libvulkan.so.1 is not installed.\n{INSTALL_HINT}")
     try:
         import sapien

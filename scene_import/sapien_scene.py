@@ -36,9 +36,20 @@ def load_bundle_scene(bundle: SceneBundle, collision: bool = True):
     return scene
 
 
-def yaw_quat(yaw: float) -> np.ndarray:
-    """wxyz quaternion of a rotation by ``yaw`` radians about +z."""
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+def yaw_pitch_quat(yaw: float, pitch: float = 0.0) -> np.ndarray:
+    """wxyz quaternion of yaw about +z after pitch about +y (positive pitch looks down)."""
+    qz = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+    qy = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+    w1, x1, y1, z1 = qz
+    w2, x2, y2, z2 = qy
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 @dataclass
@@ -58,17 +69,24 @@ def picture_to_frame(color: np.ndarray, position: np.ndarray, max_depth: float =
 class RGBDCamera:
     """A pinhole RGB-D camera (79 deg fov) placed at floor + 1.25 m, looking along a yaw."""
 
-    def __init__(self, scene, width: int = 64, height: int = 64, fov_deg: float = CAMERA_FOV_DEG,
-                 max_depth: float = MAX_DEPTH, name: str = "rgbd") -> None:
+    def __init__(
+        self,
+        scene,
+        width: int = 64,
+        height: int = 64,
+        fov_deg: float = CAMERA_FOV_DEG,
+        max_depth: float = MAX_DEPTH,
+        name: str = "rgbd",
+    ) -> None:
         self.scene = scene
         self.max_depth = max_depth
         self.camera = scene.add_camera(name, width, height, np.deg2rad(fov_deg), 0.05, max_depth + 5.0)
 
-    def set_pose(self, xy: np.ndarray, yaw: float, z: float) -> None:
-        """Place the camera at world (x, y, z) looking along ``yaw`` (x forward, y left, z up)."""
+    def set_pose(self, xy: np.ndarray, yaw: float, z: float, pitch: float = 0.0) -> None:
+        """Place the camera at world (x, y, z) looking along ``yaw``, tilted down by ``pitch`` (radians)."""
         import sapien
 
-        self.camera.set_local_pose(sapien.Pose([float(xy[0]), float(xy[1]), float(z)], yaw_quat(yaw)))
+        self.camera.set_local_pose(sapien.Pose([float(xy[0]), float(xy[1]), float(z)], yaw_pitch_quat(yaw, pitch)))
 
     def render(self) -> RGBDFrame:
         self.scene.update_render()
@@ -88,13 +106,20 @@ class RGBDCamera:
 class BundleViewer:
     """A bundle loaded in SAPIEN with one RGB-D camera: ``view(xy, yaw)`` renders a frame."""
 
-    def __init__(self, bundle: SceneBundle, width: int = 64, height: int = 64, fov_deg: float = CAMERA_FOV_DEG,
-                 max_depth: float = MAX_DEPTH) -> None:
+    def __init__(
+        self,
+        bundle: SceneBundle,
+        width: int = 64,
+        height: int = 64,
+        fov_deg: float = CAMERA_FOV_DEG,
+        max_depth: float = MAX_DEPTH,
+    ) -> None:
         self.bundle = bundle
         self.scene = load_bundle_scene(bundle, collision=False)
         self.camera = RGBDCamera(self.scene, width, height, fov_deg, max_depth)
         self.eye_z = bundle.navmap.floor_z + CAMERA_HEIGHT
 
-    def view(self, xy: np.ndarray, yaw: float) -> RGBDFrame:
-        self.camera.set_pose(xy, yaw, self.eye_z)
+    def view(self, xy: np.ndarray, yaw: float, pitch: float = 0.0) -> RGBDFrame:
+        """Render from world xy at camera height, looking along ``yaw`` (radians)."""
+        self.camera.set_pose(xy, yaw, self.eye_z, pitch)
         return self.camera.render()

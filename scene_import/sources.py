@@ -17,14 +17,23 @@ MESH_FORMATS = (".glb", ".gltf", ".obj", ".ply")
 Y_UP_TO_Z_UP = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
-def build_procedural(family: str = "quantico", seed: int = 0, name: str | None = None,
-                     data_root: str | Path | None = None, overwrite: bool = False,
-                     config: NavMapConfig = NavMapConfig()) -> SceneBundle:
+def build_procedural(
+    family: str = "quantico",
+    seed: int = 0,
+    name: str | None = None,
+    data_root: str | Path | None = None,
+    overwrite: bool = False,
+    config: NavMapConfig = NavMapConfig(),
+) -> SceneBundle:
     """Generate a procedural home and write it as a bundle (default name ``<family>-<seed>``)."""
     scene, info = build_home(family, seed)
     return write_bundle(
-        name or f"{family}-{seed}", scene, {"kind": "procedural", "family": family, "seed": seed},
-        data_root=data_root, config=config, overwrite=overwrite,
+        name or f"{family}-{seed}",
+        scene,
+        {"kind": "procedural", "family": family, "seed": seed},
+        data_root=data_root,
+        config=config,
+        overwrite=overwrite,
         extra={"up": "z", "scale": 1.0, "layout": info},
     )
 
@@ -57,16 +66,28 @@ def to_z_up(scene: trimesh.Scene, up: str, scale: float) -> trimesh.Scene:
     return scene
 
 
-def import_mesh(path: str | Path, name: str, up: str = "z", scale: float = 1.0,
-                data_root: str | Path | None = None, overwrite: bool = False,
-                config: NavMapConfig = NavMapConfig(), source_kind: str = "mesh") -> SceneBundle:
+def import_mesh(
+    path: str | Path,
+    name: str,
+    up: str = "z",
+    scale: float = 1.0,
+    data_root: str | Path | None = None,
+    overwrite: bool = False,
+    config: NavMapConfig = NavMapConfig(),
+    source_kind: str = "mesh",
+) -> SceneBundle:
     """Import a mesh file as a bundle; the source file's sha256, up axis and scale are recorded."""
     p = existing_file(path, "mesh file")
     scene = to_z_up(load_mesh_file(p), up, scale)
     try:
         return write_bundle(
-            name, scene, {"kind": source_kind, "path": str(p), "sha256": sha256_file(p)},
-            data_root=data_root, config=config, overwrite=overwrite, extra={"up": up, "scale": scale},
+            name,
+            scene,
+            {"kind": source_kind, "path": str(p), "sha256": sha256_file(p)},
+            data_root=data_root,
+            config=config,
+            overwrite=overwrite,
+            extra={"up": up, "scale": scale},
         )
     except SceneError as exc:
         raise SceneError(f"{p}: {exc}") from exc

@@ -1,1 +1,35 @@
-"""tasks package."""
+"""PointNav tasks on ManiSkill: ``import tasks`` registers ``PointNav-v1`` and ``PointNavTL-v1``.
+
+Public face::
+
+    from tasks import make_env, GoalProvider, FinalGoalProvider, make_episodes, load_episodes, save_episodes
+"""
+
+from scene_import.render_device import configure_vulkan
+
+configure_vulkan()  # before sapien is first imported
+
+from .episodes import Episode, load_episodes, make_episodes, save_episodes  # noqa: E402
+from .errors import TaskError  # noqa: E402
+from .goals import FinalGoalProvider, GoalProvider  # noqa: E402
+from .motion import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT  # noqa: E402
+from .pointnav_env import PointNavEnv, PointNavTLEnv  # noqa: E402
+from .vector import PointNavVecEnv, make_env  # noqa: E402
+
+__all__ = [
+    "MOVE_FORWARD",
+    "STOP",
+    "TURN_LEFT",
+    "TURN_RIGHT",
+    "Episode",
+    "FinalGoalProvider",
+    "GoalProvider",
+    "PointNavEnv",
+    "PointNavTLEnv",
+    "PointNavVecEnv",
+    "TaskError",
+    "load_episodes",
+    "make_env",
+    "make_episodes",
+    "save_episodes",
+]

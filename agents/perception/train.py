@@ -1,0 +1,151 @@
+"""Train a twin VAE on a scene's views: Adam, batch 64, L2 + KL, TensorBoard, atomic checkpoints."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from scene_import.bundle import SceneBundle
+from scene_import.sapien_scene import MAX_DEPTH
+
+from .checkpoint import load_model, save_checkpoint, vae_path
+from .config import VAEConfig
+from .dataset import HELD_OUT_EVERY, ViewSet, load_views
+from .errors import CheckpointError, TrainingError
+from .grid import save_recon_grid
+from .model import TwinVAE, vae_loss
+
+LOG_EVERY = 10
+
+
+@dataclass
+class TrainResult:
+    """Where the run wrote its files and how it went (``losses``: total loss per iteration)."""
+
+    checkpoint: Path
+    grid: Path
+    log_dir: Path
+    losses: list[float] = field(default_factory=list)
+    held_out: dict[str, float] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+class ViewTensors:
+    """Views as network-ready tensors (uint8 RGB NCHW, float16 depth / MAX_DEPTH) for fast batching."""
+
+    def __init__(self, views: ViewSet) -> None:
+        self.rgb = torch.from_numpy(views.rgb).permute(0, 3, 1, 2).contiguous()
+        depth = torch.from_numpy(views.depth).permute(0, 3, 1, 2) / MAX_DEPTH
+        self.depth = depth.clamp_(0, 1).to(torch.float16).contiguous()
+
+    def __len__(self) -> int:
+        return len(self.rgb)
+
+    def batch(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.rgb[idx].float().div_(255.0), self.depth[idx].float()
+
+
+def twin_loss(model: TwinVAE, x_rgb: torch.Tensor, x_depth: torch.Tensor, kl_weight: float
+              ) -> tuple[torch.Tensor, dict[str, float]]:
+    """Sum of both VAEs' losses and its parts for logging."""
+    total, parts = 0.0, {}
+    for name, vae, x in (("rgb", model.rgb, x_rgb), ("depth", model.depth, x_depth)):
+        recon, mu, logvar = vae(x)
+        loss, rec, kl = vae_loss(x, recon, mu, logvar, kl_weight)
+        total = total + loss
+        parts[f"{name}/recon"], parts[f"{name}/kl"] = rec.item(), kl.item()
+    return total, parts
+
+
+@torch.inference_mode()
+def held_out_errors(model: TwinVAE, held: ViewTensors, train: ViewTensors,
+                    chunk: int = 256) -> dict[str, float]:
+    """Mean squared error per pixel of mu-reconstructions of held-out views, and of the train mean image."""
+    mean_rgb = train.rgb.float().mean(0, keepdim=True) / 255.0
+    mean_depth = train.depth.float().mean(0, keepdim=True)
+    sums = {"rgb_mse": 0.0, "rgb_mean_image_mse": 0.0, "depth_mse": 0.0, "depth_mean_image_mse": 0.0}
+    for s in range(0, len(held), chunk):
+        x_rgb, x_depth = held.batch(torch.arange(s, min(s + chunk, len(held))))
+        pairs = (("rgb", model.rgb, x_rgb, mean_rgb), ("depth", model.depth, x_depth, mean_depth))
+        for name, vae, x, mean in pairs:
+            recon = vae.decode(vae.encode(x)[0])
+            sums[f"{name}_mse"] += float((recon - x).pow(2).mean(dim=(1, 2, 3)).sum())
+            sums[f"{name}_mean_image_mse"] += float((mean - x).pow(2).mean(dim=(1, 2, 3)).sum())
+    return {k: v / len(held) for k, v in sums.items()}
+
+
+def initial_model(cfg: VAEConfig, init: str | Path | None) -> TwinVAE:
+    """A fresh model, or the weights of ``init`` (fine-tuning, e.g. from another scene)."""
+    torch.manual_seed(cfg.seed)
+    model = TwinVAE(cfg)
+    if init is not None:
+        loaded, _ = load_model(init, expect=cfg)
+        model.load_state_dict(loaded.state_dict())
+    return model
+
+
+def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None, out: Path | None = None,
+              init: str | Path | None = None, progress: bool = True) -> TrainResult:
+    """Train (or fine-tune from ``init``) the twin VAE of ``bundle`` and write checkpoint, grid and logs.
+
+    A checkpoint is written atomically every ``cfg.checkpoint_every`` iterations and at the end, so a
+    crash leaves the last one whole; a NaN loss stops training with a TrainingError.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+
+    cfg = cfg.replace(scene_sha256=bundle.sha256)
+    views = load_views(bundle, cfg.width) if views is None else views
+    train_views, held_views = views.split()
+    if len(train_views) == 0 or len(held_views) == 0:
+        raise TrainingError(f"dataset of scene {bundle.name!r} has {len(views)} views: too few to hold "
+                            f"some out (collect at least {HELD_OUT_EVERY} points)")
+    train, held = ViewTensors(train_views), ViewTensors(held_views)
+    out = Path(out) if out is not None else vae_path(bundle, cfg.preset, cfg.nz)
+    if init is not None and Path(init).expanduser().resolve() == out.resolve():
+        raise CheckpointError(f"--init {init} is the output checkpoint itself; pass --out for the new one")
+    model = initial_model(cfg, init)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    log_dir = out.parent / "tb" / out.stem
+    grid = out.with_name(f"{out.stem}_recon.png")
+    result = TrainResult(checkpoint=out, grid=grid, log_dir=log_dir)
+    info = {"scene": bundle.name, "views": len(views), "init": str(init) if init else None}
+    writer = SummaryWriter(log_dir=str(log_dir))
+    start, running = time.time(), math.nan
+    try:
+        bar = tqdm(range(1, cfg.iterations + 1), desc=f"vae {bundle.name} {cfg.preset}", unit="it",
+                   disable=not progress)
+        for it in bar:
+            x_rgb, x_depth = train.batch(torch.randint(len(train), (cfg.batch_size,), generator=gen))
+            loss, parts = twin_loss(model, x_rgb, x_depth, cfg.kl_weight)
+            value = float(loss)
+            if not math.isfinite(value):
+                raise TrainingError(f"loss became {value} at iteration {it} (lr {cfg.lr}); training stopped, "
+                                    f"the last checkpoint {out} (if any) is intact")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            result.losses.append(value)
+            running = value if math.isnan(running) else 0.95 * running + 0.05 * value
+            bar.set_postfix(loss=f"{running:.1f}")
+            if it % LOG_EVERY == 0 or it == 1:
+                writer.add_scalar("loss/total", value, it)
+                for k, v in parts.items():
+                    writer.add_scalar(f"loss/{k}", v, it)
+            if it % cfg.checkpoint_every == 0 or it == cfg.iterations:
+                result.held_out = held_out_errors(model, held, train)
+                for k, v in result.held_out.items():
+                    writer.add_scalar(f"held_out/{k}", v, it)
+                save_checkpoint(out, model, {**info, "iteration": it, "held_out": result.held_out})
+    finally:
+        writer.close()
+    result.seconds = time.time() - start
+    pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
+    save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{bundle.name} {cfg.preset}")
+    return result

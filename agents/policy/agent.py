@@ -1,0 +1,57 @@
+"""The trained policy as an agent: ``act(obs) -> LongTensor (N,)`` (greedy), ``reset(done_mask)``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+
+from .errors import CheckpointMismatch
+from .model import PaperRNNModel
+from .runner import read_checkpoint
+from .vecenv import encode_observation
+
+
+def actor_from_checkpoint(path: str | Path) -> tuple[PaperRNNModel, dict]:
+    """Rebuild the actor of a NavRunner checkpoint (weights only, no code unpickled); returns (actor, infos)."""
+    data = read_checkpoint(Path(path))
+    infos = data.get("infos") or {}
+    if "actor_cfg" not in infos or "signature" not in infos:
+        raise CheckpointMismatch(f"checkpoint {path} is not a navigation-policy checkpoint (no actor config)")
+    cfg = dict(infos["actor_cfg"])
+    cfg.pop("class_name", None)
+    obs = TensorDict({"policy": torch.zeros(1, int(infos["signature"]["obs_dim"]))}, batch_size=[1])
+    actor = PaperRNNModel(obs, {"actor": ["policy"]}, "actor", 1, **cfg)
+    try:
+        actor.load_state_dict(data["actor_state_dict"])
+    except RuntimeError as exc:
+        raise CheckpointMismatch(f"checkpoint {path}: actor weights do not fit its config: {exc}") from exc
+    return actor, infos
+
+
+class PolicyAgent:
+    """Greedy PPO-LSTM agent over frozen VAE latents."""
+
+    def __init__(self, actor: PaperRNNModel, encoder: Any) -> None:
+        self.actor = actor.eval()
+        self.encoder = encoder
+        self.actor.reset()
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, encoder: Any) -> PolicyAgent:
+        actor, _ = actor_from_checkpoint(path)
+        return cls(actor, encoder)
+
+    @torch.no_grad()
+    def act(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Most probable action per env, (N,) long."""
+        return self.actor(encode_observation(self.encoder, obs)).reshape(-1).long()
+
+    def reset(self, done_mask: torch.Tensor | None = None) -> None:
+        """Zero the LSTM state of finished envs (all envs when ``done_mask`` is None)."""
+        if done_mask is None:
+            self.actor.reset()
+        else:
+            self.actor.reset(done_mask.bool().cpu().long())

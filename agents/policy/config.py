@@ -1,0 +1,80 @@
+"""rsl-rl training configuration for the paper's PPO-LSTM navigation policy."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+DISTRIBUTION_CLASS = "agents.policy.distribution:CategoricalDistribution"
+MODEL_CLASS = "agents.policy.model:PaperRNNModel"
+
+# The paper's network: FC512-tanh, FC256-tanh, LSTM256, heads FC256-tanh, softmax over the actions.
+PAPER_NETWORK: dict[str, Any] = {
+    "trunk_dims": [512, 256],
+    "rnn_hidden_dim": 256,
+    "head_dims": [256],
+}
+
+# Paper: gamma 0.95, clip 0.1, GAE lambda 1.0, Adam; everything else rsl-rl's PPO defaults.
+PAPER_PPO: dict[str, Any] = {
+    "gamma": 0.95,
+    "clip_param": 0.1,
+    "lam": 1.0,
+    "optimizer": "adam",
+}
+
+
+def model_cfg(network: dict[str, Any], num_categories: int | None, obs_normalization: bool = True) -> dict:
+    """Config of one PaperRNNModel (an actor when ``num_categories`` is given, else a critic)."""
+    cfg: dict[str, Any] = {
+        "class_name": MODEL_CLASS,
+        "trunk_dims": list(network["trunk_dims"]),
+        "hidden_dims": list(network["head_dims"]),
+        "activation": "tanh",
+        "rnn_type": "lstm",
+        "rnn_hidden_dim": int(network["rnn_hidden_dim"]),
+        "rnn_num_layers": 1,
+        "obs_normalization": obs_normalization,
+    }
+    if num_categories is not None:
+        cfg["distribution_cfg"] = {"class_name": DISTRIBUTION_CLASS, "num_categories": int(num_categories)}
+    return cfg
+
+
+def train_cfg(
+    num_categories: int,
+    num_steps_per_env: int,
+    save_interval: int = 10,
+    network: dict[str, Any] | None = None,
+    ppo: dict[str, Any] | None = None,
+    run_name: str | None = None,
+) -> dict:
+    """The ``train_cfg`` dict that rsl-rl's ``OnPolicyRunner`` takes.
+
+    ``ppo`` overrides go on top of the paper's values (e.g. ``num_mini_batches``, ``learning_rate``).
+    """
+    network = {**PAPER_NETWORK, **(network or {})}
+    algorithm = {"class_name": "PPO", **PAPER_PPO, **copy.deepcopy(ppo or {})}
+    return {
+        "num_steps_per_env": int(num_steps_per_env),
+        "save_interval": int(save_interval),
+        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "algorithm": algorithm,
+        "actor": model_cfg(network, num_categories),
+        "critic": model_cfg(network, None),
+        "logger": "tensorboard",
+        "check_for_nan": True,
+        "run_name": run_name,
+    }
+
+
+def model_signature(cfg: dict, obs_dim: int) -> dict[str, Any]:
+    """What a checkpoint must match to be loaded into a runner built from ``cfg``."""
+    actor = cfg["actor"]
+    return {
+        "obs_dim": int(obs_dim),
+        "num_categories": int(actor["distribution_cfg"]["num_categories"]),
+        "trunk_dims": list(actor["trunk_dims"]),
+        "rnn_hidden_dim": int(actor["rnn_hidden_dim"]),
+        "head_dims": list(actor["hidden_dims"]),
+    }

@@ -1,0 +1,132 @@
+"""rsl-rl's OnPolicyRunner with the benchmark's checkpoint rules.
+
+Adds, without changing rsl-rl's loop: checkpoints in their own folder, written atomically and read with
+``weights_only=True``; the env's training state (curriculum, episode counters) inside each checkpoint; a model
+signature and metadata that a resumed or fine-tuned run must match; and a NaN guard that stops at the first
+diverged update, keeping the last good checkpoint.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from scene_import.atomic import atomic_file
+
+from .config import model_signature
+from .errors import CheckpointMismatch, PolicyError, TrainingDiverged
+
+_CKPT_RE = re.compile(r"^model_(\d+)\.pt$")
+
+
+def latest_checkpoint(ckpt_dir: Path) -> Path | None:
+    """The ``model_<it>.pt`` with the highest iteration in ``ckpt_dir`` (None when there is none)."""
+    found = [(int(m.group(1)), p) for p in Path(ckpt_dir).glob("model_*.pt") if (m := _CKPT_RE.match(p.name))]
+    return max(found)[1] if found else None
+
+
+def read_checkpoint(path: Path) -> dict[str, Any]:
+    """Load a checkpoint dict with ``weights_only=True`` (never unpickles code)."""
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyError(f"checkpoint not found: {path}")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is a user error here
+        raise PolicyError(f"cannot read checkpoint {path}: {exc}") from exc
+
+
+class NavRunner(OnPolicyRunner):
+    """OnPolicyRunner writing TensorBoard logs to ``run_dir/tensorboard`` and checkpoints to ``run_dir/checkpoints``.
+
+    ``meta`` (e.g. preset, scene) is stored in every checkpoint; ``load`` refuses a checkpoint whose model signature
+    or ``meta[k]`` for ``k`` in ``check_meta`` differ.
+    """
+
+    def __init__(self, env: Any, train_cfg: dict, run_dir: str | Path | None, device: str = "cpu",
+                 meta: dict[str, Any] | None = None) -> None:
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        log_dir = str(self.run_dir / "tensorboard") if self.run_dir is not None else None
+        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        self.ckpt_dir = self.run_dir / "checkpoints" if self.run_dir is not None else None
+        self.meta = dict(meta or {})
+        obs = env.get_observations()
+        obs_dim = sum(obs[g].shape[-1] for g in self.cfg["obs_groups"]["actor"])
+        self.signature = model_signature(self.cfg, obs_dim)
+        self.last_checkpoint: Path | None = None
+        self._iteration = self.current_learning_iteration
+        self._raw_update = self.alg.update
+        self.alg.update = self._checked_update  # type: ignore[method-assign]
+
+    # -- training -------------------------------------------------------------------------------------------------
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        """rsl-rl's learning loop; raises TrainingDiverged at the first non-finite loss, weight or observation."""
+        self._iteration = self.current_learning_iteration
+        try:
+            super().learn(num_learning_iterations, init_at_random_ep_len)
+        except ValueError as exc:
+            if "NaN" not in str(exc):
+                raise
+            self._diverged(f"the environment returned NaN ({exc})")
+
+    def _checked_update(self) -> dict[str, float]:
+        loss = self._raw_update()
+        bad = [k for k, v in loss.items() if v is not None and not math.isfinite(v)]
+        params = list(self.alg.actor.parameters()) + list(self.alg.critic.parameters())
+        if bad or any(not torch.isfinite(p).all() for p in params):
+            what = f"loss {', '.join(bad)}" if bad else "the network weights"
+            self._diverged(f"{what} became NaN/inf in the PPO update")
+        self._iteration += 1
+        return loss
+
+    def _diverged(self, why: str) -> None:
+        last = str(self.last_checkpoint) if self.last_checkpoint else None
+        keep = f"the last good checkpoint is {last}" if last else "no checkpoint was written before it"
+        raise TrainingDiverged(f"training stopped at iteration {self._iteration}: {why}; {keep}",
+                               self._iteration, last)
+
+    # -- checkpoints ----------------------------------------------------------------------------------------------
+    def save(self, path: str, infos: dict | None = None) -> None:
+        """Save into ``run_dir/checkpoints`` (same file name rsl-rl chose), atomically, with the training state."""
+        target = Path(path) if self.ckpt_dir is None else self.ckpt_dir / Path(path).name
+        state = self.alg.save()
+        state["iter"] = self.current_learning_iteration
+        train_state = self.env.training_state() if hasattr(self.env, "training_state") else {}
+        state["infos"] = {"signature": self.signature, "actor_cfg": self.cfg["actor"], "meta": self.meta,
+                          "train_state": train_state,
+                          **(infos or {})}
+        with atomic_file(target, "wb") as fh:
+            torch.save(state, fh)
+        self.last_checkpoint = target
+        self.logger.save_model(str(target), self.current_learning_iteration)
+
+    def load(self, path: str | Path, load_cfg: dict | None = None, strict: bool = True,
+             map_location: str | None = None, check_meta: tuple[str, ...] = ("preset",),
+             resume: bool = True) -> dict:
+        """Load a checkpoint. ``resume``: also the optimizer, iteration (continues at iter + 1) and env state;
+        otherwise only the actor and critic weights (fine-tuning, e.g. transfer learning)."""
+        path = Path(path)
+        data = read_checkpoint(path)
+        infos = data.get("infos") or {}
+        if infos.get("signature") != self.signature:
+            raise CheckpointMismatch(f"checkpoint {path} is for another model: it has {infos.get('signature')}, "
+                                     f"this run needs {self.signature}")
+        meta = infos.get("meta") or {}
+        for key in check_meta:
+            if key in self.meta and meta.get(key) != self.meta[key]:
+                raise CheckpointMismatch(f"checkpoint {path} was made with {key}={meta.get(key)!r}, "
+                                         f"this run uses {key}={self.meta[key]!r}")
+        if load_cfg is None:
+            load_cfg = {"actor": True, "critic": True, "optimizer": resume, "iteration": resume}
+        self.alg.load(data, load_cfg, strict)
+        if load_cfg.get("iteration"):
+            self.current_learning_iteration = int(data["iter"]) + 1
+            if hasattr(self.env, "load_training_state"):
+                self.env.load_training_state(infos.get("train_state") or {})
+        self.last_checkpoint = path
+        return infos

@@ -1,0 +1,128 @@
+"""rsl-rl VecEnv over a batched PointNav env: frozen-VAE latents in, curriculum driven by finished episodes.
+
+Policy observation group ``policy`` = concat(z_rgb, z_depth, pointgoal, heading). Actions arrive from rsl-rl
+as float indices (N, 1). Finished training episodes are reported to the curriculum (``episode_done``), their
+success/SPL go to ``extras["log"]`` (TensorBoard through rsl-rl's logger) and to ``history`` (the training curve).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+EMA_ALPHA = 0.05
+
+
+@torch.no_grad()
+def encode_observation(encoder: Any, obs: dict[str, torch.Tensor]) -> TensorDict:
+    """Raw PointNav observations -> TensorDict ``policy`` = concat(z_rgb, z_depth, pointgoal, heading)."""
+    n = obs["pointgoal"].shape[0]
+    z_rgb, z_depth = encoder.encode(obs["rgb"], obs["depth"])
+    pointgoal = obs["pointgoal"].float().cpu().reshape(n, -1)
+    heading = obs["heading"].float().cpu().reshape(n, -1)
+    policy = torch.cat([z_rgb.float().cpu(), z_depth.float().cpu(), pointgoal, heading], dim=-1)
+    return TensorDict({"policy": policy}, batch_size=[n])
+
+
+def stage_number(curriculum: Any) -> float:
+    """The curriculum's current stage as a number (0 when there is no curriculum)."""
+    if curriculum is None or not hasattr(curriculum, "stage_info"):
+        return 0.0
+    return float(curriculum.stage_info().get("stage", 0))
+
+
+class NavVecEnv(VecEnv):
+    """Adapter: ``env`` is a ``tasks.make_env`` env, ``encoder`` a frozen ``TwinEncoder``."""
+
+    def __init__(self, env: Any, encoder: Any, curriculum: Any = None, max_episode_length: int = 500,
+                 on_step: Callable[[NavVecEnv], None] | None = None, seed: int | None = 0) -> None:
+        self.env = env
+        self.encoder = encoder
+        self.curriculum = curriculum
+        self.on_step = on_step
+        self.num_envs = int(env.num_envs)
+        self.num_actions = 1  # one float column holding the action index (see CategoricalDistribution)
+        self.num_categories = int(env.num_actions)
+        self.max_episode_length = max_episode_length
+        self.device = "cpu"
+        self.cfg = {"num_envs": self.num_envs, "num_categories": self.num_categories}
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+        self.total_steps = 0
+        self.total_episodes = 0
+        self.success_ema: float | None = None
+        self.spl_ema: float | None = None
+        self.history: list[dict[str, float]] = []
+        obs, _ = env.reset(seed=seed)
+        self._obs = self.encode(obs)
+
+    # -- observations ---------------------------------------------------------------------------------------------
+    def encode(self, obs: dict[str, torch.Tensor]) -> TensorDict:
+        """Raw env observations -> TensorDict with the ``policy`` group."""
+        return encode_observation(self.encoder, obs)
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    # -- stepping -------------------------------------------------------------------------------------------------
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        act = actions.reshape(self.num_envs, -1)[:, 0].round().long().clamp(0, self.num_categories - 1)
+        obs, reward, terminated, truncated, info = self.env.step(act)
+        self._obs = self.encode(obs)
+        terminated, truncated = terminated.bool().cpu(), truncated.bool().cpu()
+        dones = terminated | truncated
+        self.episode_length_buf += 1
+        self.episode_length_buf[dones] = 0
+        self.total_steps += self.num_envs
+        extras: dict[str, Any] = {"time_outs": (truncated & ~terminated).float()}
+        if "episode" in info:
+            extras["log"] = self._finish_episodes(info)
+        if self.on_step is not None:
+            self.on_step(self)
+        return self._obs, reward.float().cpu().reshape(-1), dones.long(), extras
+
+    def _finish_episodes(self, info: dict) -> dict[str, torch.Tensor]:
+        mask = info["done_mask"].bool().cpu()
+        ep = {k: v.float().cpu()[mask] for k, v in info["episode"].items()}
+        for s, spl in zip(ep["success"].tolist(), ep["spl"].tolist(), strict=True):
+            if self.curriculum is not None:
+                self.curriculum.episode_done(bool(s > 0.5))
+            self.total_episodes += 1
+            self.success_ema = s if self.success_ema is None else (1 - EMA_ALPHA) * self.success_ema + EMA_ALPHA * s
+            self.spl_ema = spl if self.spl_ema is None else (1 - EMA_ALPHA) * self.spl_ema + EMA_ALPHA * spl
+            self.history.append({"episode": float(self.total_episodes), "success": s, "spl": spl,
+                                 "stage": stage_number(self.curriculum)})
+        log = {f"Episode/{k}": v for k, v in ep.items()}
+        log["Curriculum/stage"] = torch.tensor(stage_number(self.curriculum))
+        return log
+
+    # -- training state (saved in runner checkpoints) -------------------------------------------------------------
+    def training_state(self) -> dict[str, Any]:
+        """Counters, EMAs, curve history and the curriculum state, as plain checkpointable types."""
+        return {
+            "total_steps": self.total_steps,
+            "total_episodes": self.total_episodes,
+            "success_ema": self.success_ema,
+            "spl_ema": self.spl_ema,
+            "history": {k: [h[k] for h in self.history] for k in ("episode", "success", "spl", "stage")},
+            "curriculum": self.curriculum.state_dict() if self.curriculum is not None else None,
+        }
+
+    def load_training_state(self, state: dict[str, Any]) -> None:
+        """Restore what ``training_state`` saved (a resumed run continues counters and curriculum stage)."""
+        self.total_steps = int(state.get("total_steps", 0))
+        self.total_episodes = int(state.get("total_episodes", 0))
+        self.success_ema, self.spl_ema = state.get("success_ema"), state.get("spl_ema")
+        hist = state.get("history") or {}
+        keys = ("episode", "success", "spl", "stage")
+        self.history = [dict(zip(keys, row, strict=True)) for row in zip(*(hist.get(k, []) for k in keys),
+                                                                          strict=True)]
+        if self.curriculum is not None and state.get("curriculum") is not None:
+            self.curriculum.load_state_dict(state["curriculum"])
+
+    def close(self) -> None:
+        if hasattr(self.env, "close"):
+            self.env.close()

@@ -1,0 +1,64 @@
+"""``benchmark eval RUN_OR_CHECKPOINT``: evaluate on a benchmark's test episodes, recording nothing."""
+
+from __future__ import annotations
+
+import argparse
+
+from rich.console import Console
+from rich.table import Table
+
+from leaderboard import LeaderboardError, confidence_interval, evaluate, load_submission, prepare_benchmark
+from leaderboard.store import METRICS, Store
+from scene_import.atomic import write_json
+
+from .submit import add_eval_options, limits_from
+
+
+def handler(args: argparse.Namespace) -> int:
+    sub = load_submission(args.target, args.manifest)
+    with Store.open(args.data_root, args.db) as store:
+        prepared = prepare_benchmark(args.benchmark, store, args.data_root)
+    result = evaluate(sub, prepared, limits_from(args, max_episodes=args.episodes), args.seed)
+    if not result.ok:
+        raise LeaderboardError(f"evaluation failed ({result.reason}): {result.detail.strip()}")
+    table = Table(
+        title=f"{args.target} on {args.benchmark}: {len(result.episodes)} episodes, {result.seconds:.0f} s"
+    )
+    for col in ("metric", "mean", "95% CI"):
+        table.add_column(col, justify="left" if col == "metric" else "right")
+    for m in METRICS:
+        est = confidence_interval([e[m] for e in result.episodes])
+        table.add_row(m, f"{est.mean:.3f}", f"[{est.low:.3f}, {est.high:.3f}]")
+    Console().print(table)
+    if args.json:
+        write_json(
+            args.json,
+            {
+                "benchmark": args.benchmark,
+                "episodes_sha256": prepared.episodes_sha256,
+                "checkpoint_sha256": sub.sha256,
+                "episodes": result.episodes,
+            },
+        )
+        print(f"per-episode results written to {args.json}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser(
+        "eval",
+        parents=[common],
+        help="evaluate a run or checkpoint on a benchmark (no recording)",
+        description=__doc__,
+    )
+    p.add_argument(
+        "target",
+        metavar="RUN_OR_CHECKPOINT",
+        help="a run folder (with manifest.json), a checkpoint (.pt/.safetensors) or a manifest .json",
+    )
+    add_eval_options(p)
+    p.add_argument(
+        "--episodes", type=int, default=None, metavar="N", help="play only the first N test episodes"
+    )
+    p.add_argument("--json", default=None, metavar="FILE", help="write per-episode results to FILE")
+    p.set_defaults(func=handler)

@@ -1,0 +1,138 @@
+"""``benchmark scenes build|import|scan|fuse|show|list``: scene bundles."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from scene_import import SceneBundle, build_procedural, import_mesh, list_scene_names, scenes_dir
+from scene_import.errors import AstarNavError
+from scene_import.procedural import FAMILIES
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser("scenes", help="build, import, scan, fuse, show and list scene bundles")
+    verbs = p.add_subparsers(dest="scenes_verb", metavar="ACTION", required=True)
+
+    b = verbs.add_parser("build", parents=[common], help="generate a procedural home")
+    b.add_argument("--family", default="quantico", choices=sorted(FAMILIES))
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--name", default=None, help="bundle name (default: FAMILY-SEED)")
+    b.add_argument("--overwrite", action="store_true", help="replace an existing bundle of that name")
+    b.set_defaults(func=cmd_build)
+
+    i = verbs.add_parser("import", parents=[common], help="import a .glb/.gltf/.obj/.ply mesh")
+    i.add_argument("mesh")
+    i.add_argument("--name", required=True)
+    i.add_argument("--up", default="z", choices=["y", "z"], help="the mesh's up axis (habitat/glTF: y)")
+    i.add_argument("--scale", type=float, default=1.0, help="factor to meters")
+    i.add_argument("--overwrite", action="store_true")
+    i.set_defaults(func=cmd_import)
+
+    s = verbs.add_parser("scan", parents=[common], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
+    s.add_argument("name")
+    s.add_argument("--out-name", default=None, help="twin bundle name (default: NAME-scan)")
+    s.add_argument("--resolution", type=int, default=128, help="scan image size in pixels")
+    s.add_argument("--spacing", type=float, default=1.2, help="meters between sweep positions")
+    s.add_argument("--overwrite", action="store_true")
+    s.set_defaults(func=cmd_scan)
+
+    f = verbs.add_parser("fuse", parents=[common], help="fuse a COLMAP RGB-D folder (sparse/, images/, depth/)")
+    f.add_argument("colmap_dir")
+    f.add_argument("--name", required=True)
+    f.add_argument("--voxel", type=float, default=0.03, help="TSDF voxel size in meters")
+    f.add_argument("--overwrite", action="store_true")
+    f.set_defaults(func=cmd_fuse)
+
+    sh = verbs.add_parser("show", parents=[common], help="top-down PNG of a scene's navigable map")
+    sh.add_argument("name")
+    sh.add_argument("--out", default=None, help="PNG path (default: NAME-top.png in the current folder)")
+    sh.set_defaults(func=cmd_show)
+
+    ls = verbs.add_parser("list", parents=[common], help="table of scene bundles")
+    ls.set_defaults(func=cmd_list)
+
+
+def describe(bundle: SceneBundle) -> str:
+    m = bundle.meta
+    lo, hi = m["bounds"]
+    return (
+        f"scene {m['name']}: {hi[0] - lo[0]:.1f} x {hi[1] - lo[1]:.1f} m, navigable {m['navigable_area_m2']:.1f} m^2 "
+        f"({m['navmap']['islands']} island(s)), floor z={m['floor_z']:.2f} m -> {bundle.path}"
+    )
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    print(describe(build_procedural(args.family, args.seed, args.name, args.data_root, args.overwrite)))
+    return 0
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    print(describe(import_mesh(args.mesh, args.name, args.up, args.scale, args.data_root, args.overwrite)))
+    return 0
+
+
+def cmd_scan(args: argparse.Namespace) -> int:
+    from scene_import.scan import scan_bundle
+
+    src = SceneBundle.load(args.name, args.data_root)
+    twin = scan_bundle(
+        src, args.out_name, args.data_root, args.resolution, args.resolution, args.spacing, args.overwrite
+    )
+    print(f"COLMAP model and RGB-D frames: {src.path / 'scan'}")
+    print(describe(twin))
+    return 0
+
+
+def cmd_fuse(args: argparse.Namespace) -> int:
+    from scene_import.scan import fuse_scan
+
+    folder = Path(args.colmap_dir)
+    if not folder.is_dir():
+        raise AstarNavError(f"COLMAP folder not found: {folder}")
+    print(describe(fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite)))
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from scene_import.topdown import save_topdown
+
+    bundle = SceneBundle.load(args.name, args.data_root)
+    out = Path(args.out or f"{bundle.name}-top.png")
+    title = f"{bundle.name}: {bundle.meta['navigable_area_m2']:.1f} m^2 navigable"
+    print(f"wrote {save_topdown(bundle.navmap, out, title)}")
+    return 0
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    folder = scenes_dir(args.data_root)
+    names = list_scene_names(folder)
+    if not names:
+        print(f"no scenes in {folder} (make one: benchmark scenes build --family quantico --seed 0)")
+        return 0
+    table = Table(title=f"scenes in {folder}")
+    for col in ("name", "source", "area m^2", "size m", "islands"):
+        table.add_column(col)
+    for name in names:
+        try:
+            m = SceneBundle.load_dir(folder / name).meta
+        except AstarNavError as exc:
+            table.add_row(name, f"[red]broken: {exc}[/red]", "", "", "")
+            continue
+        src = m["source"]
+        kind = f"{src['kind']} {src.get('family', '')}{'-' + str(src['seed']) if 'seed' in src else ''}".strip()
+        if src["kind"] != "procedural":
+            kind = f"{src['kind']} {Path(src.get('path', '')).name}"
+        lo, hi = m["bounds"]
+        table.add_row(
+            name,
+            kind,
+            f"{m['navigable_area_m2']:.1f}",
+            f"{hi[0] - lo[0]:.1f} x {hi[1] - lo[1]:.1f}",
+            str(m["navmap"]["islands"]),
+        )
+    Console().print(table)
+    return 0

@@ -1,0 +1,167 @@
+"""Named benchmarks: a scene, a fixed file of held-out test episodes (hash recorded) and one protocol.
+
+Protocol (every benchmark): greedy actions, at most 500 steps per episode, success within 0.2 m of
+the goal, one env, every episode of the file played once in order, metrics (success, SPL, SoftSPL)
+averaged over episodes. The first submission to a benchmark records its episode file's sha256 in
+the store; from then on a changed file is refused and a missing one is an error.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from scene_import.bundle import SceneBundle, sha256_file
+from scene_import.errors import SceneError
+from scene_import.paths import scenes_dir
+
+from .errors import LeaderboardError
+from .registry import resolve
+
+PROTOCOL: dict[str, Any] = {
+    "actions": "greedy",
+    "max_steps": 500,
+    "success_distance_m": 0.2,
+    "num_envs": 1,
+    "metrics": "per-episode, averaged over episodes",
+}
+
+
+@dataclass(frozen=True)
+class BenchmarkDef:
+    """A benchmark: where its scene and episodes come from and how its env is built."""
+
+    name: str
+    scene: str  # bundle name, e.g. "quantico-0"
+    family: str  # procedural family that builds the scene when it is missing
+    scene_seed: int
+    n_episodes: int = 500
+    episode_seed: int = 0
+    split: str = "test"
+    env_factory: str = "tasks:make_env"
+    episode_maker: str = "tasks.episodes:make_episodes"
+    episode_saver: str = "tasks.episodes:save_episodes"
+    description: str = ""
+
+    def episodes_path(self, root: str | Path | None = None) -> Path:
+        """``<scenes>/<scene>/episodes/<split>.json.gz`` (where ``benchmark episodes make`` writes)."""
+        return scenes_dir(root) / self.scene / "episodes" / f"{self.split}.json.gz"
+
+    def protocol(self) -> dict[str, Any]:
+        return {
+            **PROTOCOL,
+            "split": self.split,
+            "n_episodes": self.n_episodes,
+            "episode_seed": self.episode_seed,
+        }
+
+
+_BENCHMARKS: dict[str, BenchmarkDef] = {
+    "pointnav-quantico-v1": BenchmarkDef(
+        "pointnav-quantico-v1",
+        "quantico-0",
+        "quantico",
+        0,
+        description="the paper's protocol: the training home, held-out test episodes",
+    ),
+    "pointnav-tl-pleasant-v1": BenchmarkDef(
+        "pointnav-tl-pleasant-v1",
+        "pleasant-0",
+        "pleasant",
+        0,
+        description="transfer: the other home (the paper's TL setting)",
+    ),
+}
+DEFAULT_BENCHMARK = "pointnav-quantico-v1"
+
+
+def register_benchmark_def(bench: BenchmarkDef) -> None:
+    """Add a benchmark definition (extensions and tests)."""
+    _BENCHMARKS[bench.name] = bench
+
+
+def benchmark_names() -> list[str]:
+    return sorted(_BENCHMARKS)
+
+
+def get_benchmark(name: str) -> BenchmarkDef:
+    try:
+        return _BENCHMARKS[name]
+    except KeyError:
+        raise LeaderboardError(f"unknown benchmark {name!r}; known: {', '.join(benchmark_names())}") from None
+
+
+@dataclass(frozen=True)
+class PreparedBenchmark:
+    """A benchmark checked against the store: its definition, episode file and that file's hash."""
+
+    bench: BenchmarkDef
+    episodes_path: Path
+    episodes_sha256: str
+    n_episodes: int
+    data_root: Path | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "bench": asdict(self.bench),
+            "episodes_path": str(self.episodes_path),
+            "episodes_sha256": self.episodes_sha256,
+            "n_episodes": self.n_episodes,
+            "data_root": None if self.data_root is None else str(self.data_root),
+        }
+
+
+def count_episodes(path: Path) -> int:
+    """Number of episodes in a Habitat ``pointnav_v1`` json / json.gz file."""
+    try:
+        opener = gzip.open if path.suffix == ".gz" else open
+        with opener(path, "rt") as fh:
+            data = json.load(fh)
+        episodes = data["episodes"]
+        if not isinstance(episodes, list):
+            raise TypeError("'episodes' is not a list")
+        return len(episodes)
+    except (OSError, EOFError, ValueError, KeyError, TypeError) as exc:
+        raise LeaderboardError(f"{path}: not a pointnav_v1 episode file ({exc})") from exc
+
+
+def _ensure_scene(bench: BenchmarkDef, root: str | Path | None) -> SceneBundle:
+    try:
+        return SceneBundle.load(bench.scene, data_root=root)
+    except SceneError:
+        if (scenes_dir(root) / bench.scene).exists():
+            raise
+    from scene_import import build_procedural
+
+    return build_procedural(bench.family, bench.scene_seed, name=bench.scene, data_root=root)
+
+
+def prepare_benchmark(
+    name: str, store: Any, root: str | Path | None = None, create: bool = True
+) -> PreparedBenchmark:
+    """Check (and on first use create and record) a benchmark's scene and test episode file."""
+    bench = get_benchmark(name)
+    path = bench.episodes_path(root)
+    recorded = store.benchmark(bench.name)
+    if not path.is_file():
+        if recorded is not None:
+            raise LeaderboardError(
+                f"{path}: test episodes of benchmark {bench.name!r} are missing (the leaderboard "
+                f"recorded sha256 {recorded['episodes_sha256'][:12]}...); regenerate them with `benchmark "
+                f"episodes make --scene {bench.scene} --split {bench.split} -n {bench.n_episodes} "
+                f"--seed {bench.episode_seed}`"
+            )
+        if not create:
+            raise LeaderboardError(f"{path}: test episodes of benchmark {bench.name!r} not found")
+        bundle = _ensure_scene(bench, root)
+        episodes = resolve(bench.episode_maker)(bundle, bench.split, bench.n_episodes, bench.episode_seed)
+        resolve(bench.episode_saver)(path, episodes)
+    n = count_episodes(path)
+    if n < bench.n_episodes:
+        raise LeaderboardError(f"{path}: {n} episodes, benchmark {bench.name!r} needs {bench.n_episodes}")
+    sha = sha256_file(path)
+    store.register_benchmark(bench.name, bench.scene, str(path), sha, n, bench.protocol())
+    return PreparedBenchmark(bench, path, sha, n, None if root is None else Path(root))

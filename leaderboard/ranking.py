@@ -1,0 +1,200 @@
+"""Ranking: per-entry means with 95% confidence intervals over episodes, ordered by SPL then success."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+Z95 = 1.96
+RANKED_METRICS = ("spl", "success", "softspl")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean over episodes and its 95% confidence interval."""
+
+    mean: float
+    low: float
+    high: float
+    n: int
+
+    @property
+    def half_width(self) -> float:
+        """Half the interval's width (unclipped intervals are symmetric about the mean)."""
+        return max(self.mean - self.low, self.high - self.mean)
+
+    def __str__(self) -> str:
+        return f"{self.mean:.3f} ± {self.half_width:.3f}"
+
+
+def confidence_interval(
+    values: Sequence[float],
+    method: str = "normal",
+    seed: int = 0,
+    n_boot: int = 2000,
+    bounds: tuple[float, float] | None = None,
+) -> Estimate:
+    """95% CI of the mean: ``normal`` (mean +- 1.96 std/sqrt(n)) or seeded percentile ``bootstrap``."""
+    x = np.asarray(values, dtype=np.float64)
+    n = int(x.size)
+    if n == 0:
+        raise ValueError("confidence_interval of no values")
+    mean = float(x.mean())
+    if n == 1:
+        return Estimate(mean, mean, mean, 1)
+    if method == "normal":
+        half = Z95 * float(x.std(ddof=1)) / np.sqrt(n)
+        low, high = mean - half, mean + half
+        if bounds is not None:  # a metric in [0, 1] cannot have an interval outside it
+            low, high = max(low, bounds[0]), min(high, bounds[1])
+        return Estimate(mean, low, high, n)
+    if method == "bootstrap":
+        rng = np.random.default_rng(seed)
+        means = x[rng.integers(0, n, size=(n_boot, n))].mean(axis=1)
+        low, high = np.percentile(means, [2.5, 97.5])
+        return Estimate(mean, float(low), float(high), n)
+    raise ValueError(f"unknown confidence interval method {method!r}: use 'normal' or 'bootstrap'")
+
+
+@dataclass
+class Entry:
+    """One ranked submission: its identity, manifest facts and metric estimates."""
+
+    rank: int
+    submission_id: int
+    name: str
+    benchmark: str
+    checkpoint_sha256: str
+    manifest: dict[str, Any]
+    estimates: dict[str, Estimate] = field(default_factory=dict)
+    created: str = ""
+
+    @property
+    def episodes(self) -> int:
+        return self.estimates["spl"].n
+
+    @property
+    def training_steps(self) -> int | None:
+        return self.manifest.get("training_steps")
+
+    @property
+    def wall_time_s(self) -> float | None:
+        return self.manifest.get("wall_time_s")
+
+    @property
+    def curriculum(self) -> str:
+        return str(self.manifest.get("curriculum") or "-")
+
+    @property
+    def kind(self) -> str:
+        return str(self.manifest.get("agent_kind", "-"))
+
+
+def rank_entries(
+    submissions: Sequence[dict[str, Any]], episodes_of: Any, method: str = "normal", seed: int = 0
+) -> list[Entry]:
+    """Entries sorted by SPL mean, then success mean (both descending), then submission order.
+
+    ``episodes_of(submission_id)`` returns the per-episode rows (dicts with the metric columns).
+    """
+    entries = []
+    for sub in submissions:
+        rows = episodes_of(sub["id"])
+        if not rows:
+            continue
+        est = {
+            m: confidence_interval([r[m] for r in rows], method, seed, bounds=(0.0, 1.0))
+            for m in RANKED_METRICS
+        }
+        entries.append(
+            Entry(
+                0,
+                sub["id"],
+                sub["name"],
+                sub["benchmark"],
+                sub["checkpoint_sha256"],
+                sub["manifest"],
+                est,
+                sub.get("created", ""),
+            )
+        )
+    entries.sort(key=lambda e: (-e.estimates["spl"].mean, -e.estimates["success"].mean, e.submission_id))
+    for i, e in enumerate(entries, 1):
+        e.rank = i
+    return entries
+
+
+def leaderboard(
+    store: Any, benchmark: str | None = None, method: str = "normal", seed: int = 0
+) -> list[Entry]:
+    """Ranked entries of a store, one benchmark or all (ranked within each benchmark)."""
+    subs = store.submissions(benchmark)
+    out: list[Entry] = []
+    for bench in sorted({s["benchmark"] for s in subs}):
+        out += rank_entries([s for s in subs if s["benchmark"] == bench], store.episodes, method, seed)
+    return out
+
+
+def format_steps(n: int | None) -> str:
+    if n is None:
+        return "-"
+    for unit, size in (("M", 1e6), ("k", 1e3)):
+        if n >= size:
+            return f"{n / size:.1f}{unit}"
+    return str(n)
+
+
+def format_duration(s: float | None) -> str:
+    if s is None:
+        return "-"
+    h, rem = divmod(int(round(s)), 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
+
+
+COLUMNS = (
+    "#",
+    "name",
+    "agent",
+    "SPL",
+    "success",
+    "SoftSPL",
+    "episodes",
+    "train steps",
+    "wall time",
+    "curriculum",
+)
+
+
+def table_rows(entries: Sequence[Entry]) -> list[list[str]]:
+    """Plain string cells in ``COLUMNS`` order (shared by the CLI table and the HTML site)."""
+    return [
+        [
+            str(e.rank),
+            e.name,
+            e.kind,
+            str(e.estimates["spl"]),
+            str(e.estimates["success"]),
+            str(e.estimates["softspl"]),
+            str(e.episodes),
+            format_steps(e.training_steps),
+            format_duration(e.wall_time_s),
+            e.curriculum,
+        ]
+        for e in entries
+    ]
+
+
+def rich_table(entries: Sequence[Entry], title: str):
+    """A ``rich.table.Table`` of ranked entries."""
+    from rich.table import Table
+
+    table = Table(title=title, caption="means ± 95% CI half-width over episodes; ranked by SPL, then success")
+    for col in COLUMNS:
+        table.add_column(col, justify="left" if col in ("name", "agent", "curriculum") else "right")
+    for row in table_rows(entries):
+        table.add_row(*row)
+    return table

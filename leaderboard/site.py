@@ -1,0 +1,193 @@
+"""Static leaderboard site: ``index.html`` (ranked table per benchmark) and one page per entry.
+
+An entry page shows its manifest, metrics with 95% CIs, its training curve (copied from the run
+folder at submission time when present) and a top-down plot of its benchmark trajectories drawn on the
+scene's navmap from the stored paths (else the run folder's own trajectories picture).
+"""
+
+from __future__ import annotations
+
+import html
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from scene_import.atomic import atomic_dir
+
+from .benchmarks import get_benchmark
+from .errors import LeaderboardError
+from .ranking import COLUMNS, Entry, leaderboard, table_rows
+from .store import Store
+from .submit import artifacts_dir
+
+CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 14px; }
+th, td { border-bottom: 1px solid #ddd; padding: 4px 10px; text-align: right; }
+th { background: #f0f3f7; } td.l, th.l { text-align: left; }
+tr.entry:nth-child(even) { background: #fafafa; } .muted { color: #777; font-size: 13px; }
+img { max-width: 520px; border: 1px solid #ddd; margin: 6px; }
+"""
+LEFT = {"name", "agent", "curriculum"}
+
+
+def _page(title: str, body: str) -> str:
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{CSS}</style></head><body>\n{body}\n</body></html>\n"
+    )
+
+
+def _entry_slug(e: Entry) -> str:
+    return f"entry-{e.submission_id}"
+
+
+def _table(entries: list[Entry]) -> str:
+    head = "".join(f'<th class="{"l" if c in LEFT else ""}">{html.escape(c)}</th>' for c in COLUMNS)
+    rows = []
+    for e, cells in zip(entries, table_rows(entries), strict=False):
+        tds = []
+        for col, cell in zip(COLUMNS, cells, strict=False):
+            text = html.escape(cell)
+            if col == "name":
+                text = f'<a href="entries/{_entry_slug(e)}.html">{text}</a>'
+            tds.append(f'<td class="{"l" if col in LEFT else ""}">{text}</td>')
+        rows.append(
+            f'<tr class="entry" id="{_entry_slug(e)}" data-name="{html.escape(e.name)}">{"".join(tds)}</tr>'
+        )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>\n" + "\n".join(rows) + "\n</tbody></table>"
+
+
+def _index(store: Store, entries: list[Entry], benchmarks: list[str]) -> str:
+    parts = [
+        "<h1>astar-nav-bench leaderboard</h1>",
+        '<p class="muted">RGB-D PointNav. Greedy actions, 500 steps, success within 0.2 m, metrics averaged '
+        "over held-out test episodes; ranked by SPL, then success; ± is the 95% confidence interval.</p>",
+    ]
+    for bench in benchmarks:
+        rec = store.benchmark(bench) or {}
+        rows = [e for e in entries if e.benchmark == bench]
+        parts.append(f'<h2 id="{html.escape(bench)}">{html.escape(bench)}</h2>')
+        if rec:
+            parts.append(
+                f'<p class="muted">scene {html.escape(rec["scene"])}, {rec["n_episodes"]} test episodes, '
+                f"episode file sha256 <code>{rec['episodes_sha256'][:16]}</code></p>"
+            )
+        parts.append(_table(rows) if rows else "<p>No entries yet.</p>")
+    failures = store.failures()
+    if failures:
+        items = "".join(
+            f'<tr><td class="l">{html.escape(f["name"])}</td><td class="l">{html.escape(f["benchmark"])}'
+            f'</td><td class="l">{html.escape(f["reason"])}</td><td>{html.escape(f["created"])}</td></tr>'
+            for f in failures[-20:]
+        )
+        parts.append(
+            '<h2>Failed evaluations</h2><table><thead><tr><th class="l">name</th><th class="l">benchmark'
+            f'</th><th class="l">reason</th><th>when</th></tr></thead><tbody>{items}</tbody></table>'
+        )
+    return _page("astar-nav-bench leaderboard", "\n".join(parts))
+
+
+def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None) -> bool:
+    """Draw an entry's stored test trajectories on its scene's navmap; False if there is nothing to draw."""
+    trajs = [
+        np.asarray(t["xy"], dtype=np.float64) for t in store.trajectories(e.submission_id) if len(t["xy"]) > 1
+    ]
+    if not trajs:
+        return False
+    from scene_import.bundle import SceneBundle
+    from scene_import.errors import SceneError
+    from scene_import.topdown import save_topdown
+
+    try:
+        bundle = SceneBundle.load(get_benchmark(e.benchmark).scene, data_root=root)
+    except (SceneError, LeaderboardError):
+        return False
+    starts = np.array([t[0] for t in trajs])
+    ends = np.array([t[-1] for t in trajs])
+    save_topdown(
+        bundle.navmap,
+        out,
+        title=f"{e.name} on {e.benchmark}: {len(trajs)} test episodes",
+        paths=trajs,
+        points={"start": starts, "end": ends},
+    )
+    return True
+
+
+def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
+    m = e.manifest
+    facts = [
+        ("benchmark", e.benchmark),
+        ("agent kind", e.kind),
+        ("checkpoint sha256", e.checkpoint_sha256),
+        ("preset", m.get("preset")),
+        ("VAE", m.get("vae")),
+        ("curriculum", e.curriculum),
+        ("training steps", m.get("training_steps")),
+        ("wall time (s)", m.get("wall_time_s")),
+        ("seed", m.get("seed")),
+        ("code version", m.get("code_version")),
+        ("observation", f"{m.get('sensor_width')}x{m.get('sensor_height')}"),
+        ("submitted", e.created),
+    ]
+    rows = "".join(
+        f'<tr><th class="l">{html.escape(k)}</th><td class="l">{html.escape(str(v))}</td></tr>'
+        for k, v in facts
+    )
+    metrics = "".join(
+        f'<tr><th class="l">{k}</th><td>{est.mean:.3f}</td><td>[{est.low:.3f}, {est.high:.3f}]</td>'
+        f"<td>{est.n}</td></tr>"
+        for k, est in e.estimates.items()
+    )
+    body = [
+        f'<p><a href="../index.html">&larr; leaderboard</a></p><h1>#{e.rank} {html.escape(e.name)}</h1>',
+        f"<table>{rows}</table>",
+        '<h2>Metrics</h2><table><thead><tr><th class="l">metric</th><th>mean</th><th>95% CI</th>'
+        f"<th>episodes</th></tr></thead><tbody>{metrics}</tbody></table>",
+    ]
+    for key, label in (
+        ("training_curve", "Training curve"),
+        ("trajectories", "Test trajectories (top-down)"),
+    ):
+        body.append(f"<h2>{label}</h2>")
+        body.append(
+            f'<img src="{images[key]}" alt="{label}">'
+            if key in images
+            else '<p class="muted">not available for this entry</p>'
+        )
+    return _page(f"{e.name} - astar-nav-bench", "\n".join(body))
+
+
+def build_site(
+    store: Store, out: str | Path, benchmark: str | None = None, root: str | Path | None = None
+) -> Path:
+    """Write the static site into ``out`` (replaced atomically); returns the index.html path."""
+    out = Path(out).expanduser().resolve()
+    entries = leaderboard(store, benchmark)
+    benchmarks = (
+        [benchmark]
+        if benchmark
+        else sorted({e.benchmark for e in entries} | {s["benchmark"] for s in store.failures()})
+    )
+    with atomic_dir(out, overwrite=True) as tmp:
+        (tmp / "entries").mkdir()
+        (tmp / "img").mkdir()
+        (tmp / "index.html").write_text(_index(store, entries, benchmarks), encoding="utf-8")
+        for e in entries:
+            images: dict[str, str] = {}
+            dest = tmp / "img" / f"{_entry_slug(e)}-trajectories.png"
+            if trajectories_png(store, e, dest, root):
+                images["trajectories"] = f"../img/{dest.name}"
+            copied = artifacts_dir(store, e.checkpoint_sha256, e.benchmark)
+            for key in ("training_curve", "trajectories"):
+                src = next(iter(sorted(copied.glob(f"{key}.*"))), None) if copied.is_dir() else None
+                if src is not None and key not in images:
+                    dest = tmp / "img" / f"{_entry_slug(e)}-{key}{src.suffix}"
+                    shutil.copyfile(src, dest)
+                    images[key] = f"../img/{dest.name}"
+            (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(
+                _entry_page(store, e, images), encoding="utf-8"
+            )
+    return out / "index.html"

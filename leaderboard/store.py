@@ -1,0 +1,343 @@
+"""The SQLite leaderboard store: benchmarks, submissions, per-episode results, trajectories, failures.
+
+One file (default ``<data_root>/leaderboard.sqlite``), WAL journal and a busy timeout so that
+concurrent submissions from several processes queue instead of failing; every write is one
+``BEGIN IMMEDIATE`` transaction, so a failed write leaves no partial rows.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sqlite3
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from scene_import.paths import data_root
+
+from .errors import LeaderboardError, StoreError
+
+SCHEMA_VERSION = 1
+DB_NAME = "leaderboard.sqlite"
+METRICS = (
+    "success",
+    "spl",
+    "softspl",
+    "distance_to_goal",
+    "path_length",
+    "steps",
+    "collisions",
+    "geodesic_distance",
+)
+
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS benchmarks (
+    name TEXT PRIMARY KEY, scene TEXT NOT NULL, episodes_path TEXT NOT NULL,
+    episodes_sha256 TEXT NOT NULL, n_episodes INTEGER NOT NULL, protocol TEXT NOT NULL,
+    created TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS submissions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, checkpoint_sha256 TEXT NOT NULL,
+    benchmark TEXT NOT NULL REFERENCES benchmarks(name), episodes_sha256 TEXT NOT NULL,
+    manifest TEXT NOT NULL, source TEXT, eval_seconds REAL NOT NULL, created TEXT NOT NULL,
+    UNIQUE (checkpoint_sha256, benchmark));
+CREATE INDEX IF NOT EXISTS submissions_name ON submissions(name);
+CREATE TABLE IF NOT EXISTS episodes (
+    submission_id INTEGER NOT NULL REFERENCES submissions(id) ON DELETE CASCADE,
+    idx INTEGER NOT NULL, episode_id TEXT, {", ".join(f"{m} REAL NOT NULL" for m in METRICS)},
+    PRIMARY KEY (submission_id, idx));
+CREATE TABLE IF NOT EXISTS trajectories (
+    submission_id INTEGER NOT NULL REFERENCES submissions(id) ON DELETE CASCADE,
+    idx INTEGER NOT NULL, data TEXT NOT NULL, PRIMARY KEY (submission_id, idx));
+CREATE TABLE IF NOT EXISTS failures (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, checkpoint_sha256 TEXT NOT NULL,
+    benchmark TEXT NOT NULL, reason TEXT NOT NULL, detail TEXT NOT NULL, manifest TEXT NOT NULL,
+    created TEXT NOT NULL);
+"""
+
+
+def default_db_path(root: str | Path | None = None) -> Path:
+    """``<data_root>/leaderboard.sqlite``."""
+    return data_root(root) / DB_NAME
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+class Store:
+    """A connection to the leaderboard database; create with ``Store(path)`` or ``Store.open(data_root)``."""
+
+    def __init__(self, path: str | Path, busy_timeout_s: float = 30.0, readonly: bool = False) -> None:
+        self.path = Path(path).expanduser().resolve()
+        self.busy_timeout_s = busy_timeout_s
+        self.readonly = readonly
+        try:
+            if readonly:
+                self.conn = sqlite3.connect(
+                    f"file:{self.path}?mode=ro", uri=True, timeout=busy_timeout_s, isolation_level=None
+                )
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self.conn = sqlite3.connect(self.path, timeout=busy_timeout_s, isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            self.conn.execute(f"PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}")
+            self.conn.execute("PRAGMA foreign_keys = ON")
+            if not readonly:
+                self.conn.execute("PRAGMA journal_mode = WAL")
+                with self.transaction() as cur:
+                    for statement in filter(str.strip, _SCHEMA.split(";")):
+                        cur.execute(statement)
+                    if cur.execute("SELECT COUNT(*) FROM schema_version").fetchone()[0] == 0:
+                        cur.execute("INSERT INTO schema_version VALUES (?)", (SCHEMA_VERSION,))
+            self._check_version()
+        except sqlite3.Error as exc:
+            raise self._error(exc, "open") from exc
+
+    @classmethod
+    def open(cls, root: str | Path | None = None, path: str | Path | None = None, **kw: Any) -> Store:
+        """The store at ``path``, else at the data root's default place."""
+        return cls(path if path is not None else default_db_path(root), **kw)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _error(self, exc: sqlite3.Error, what: str) -> StoreError:
+        msg = str(exc)
+        if "locked" in msg or "busy" in msg:
+            return StoreError(
+                f"{self.path}: database is locked by another process "
+                f"(waited {self.busy_timeout_s:g} s to {what}); try again later"
+            )
+        if "readonly" in msg or "read-only" in msg or "unable to open" in msg:
+            return StoreError(
+                f"{self.path}: cannot {what} the database ({msg}); check that the file and its "
+                "folder are writable or pass another --db"
+            )
+        return StoreError(f"{self.path}: cannot {what} the database ({msg})")
+
+    def _check_version(self) -> None:
+        try:
+            row = self.conn.execute("SELECT version FROM schema_version").fetchone()
+        except sqlite3.OperationalError as exc:
+            raise StoreError(f"{self.path}: not a leaderboard database ({exc})") from exc
+        if row is None or row[0] != SCHEMA_VERSION:
+            found = None if row is None else row[0]
+            raise StoreError(
+                f"{self.path}: schema version {found}, this program reads version {SCHEMA_VERSION}"
+            )
+
+    @contextlib.contextmanager
+    def transaction(self) -> Iterator[sqlite3.Cursor]:
+        """One write transaction (``BEGIN IMMEDIATE``): committed on success, rolled back on any error."""
+        cur = self.conn.cursor()
+        try:
+            cur.execute("BEGIN IMMEDIATE")
+        except sqlite3.Error as exc:
+            raise self._error(exc, "write to") from exc
+        try:
+            yield cur
+            cur.execute("COMMIT")
+        except BaseException as exc:
+            self.conn.rollback()
+            if isinstance(exc, sqlite3.Error):
+                raise self._error(exc, "write to") from exc
+            raise
+
+    # benchmarks -----------------------------------------------------------------------------------------
+    def register_benchmark(
+        self,
+        name: str,
+        scene: str,
+        episodes_path: str,
+        episodes_sha256: str,
+        n_episodes: int,
+        protocol: dict[str, Any],
+    ) -> dict[str, Any]:
+        """Record a benchmark the first time; later calls must match its episode file hash exactly."""
+        with self.transaction() as cur:
+            row = cur.execute("SELECT * FROM benchmarks WHERE name = ?", (name,)).fetchone()
+            if row is None:
+                cur.execute(
+                    "INSERT INTO benchmarks VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        name,
+                        scene,
+                        str(episodes_path),
+                        episodes_sha256,
+                        n_episodes,
+                        json.dumps(protocol, sort_keys=True),
+                        _now(),
+                    ),
+                )
+                row = cur.execute("SELECT * FROM benchmarks WHERE name = ?", (name,)).fetchone()
+        found = dict(row)
+        if found["episodes_sha256"] != episodes_sha256:
+            raise LeaderboardError(
+                f"{episodes_path}: episode file of benchmark {name!r} was changed "
+                f"(sha256 {episodes_sha256[:12]}..., "
+                f"the leaderboard recorded {found['episodes_sha256'][:12]}...); restore the original file"
+            )
+        return found
+
+    def benchmark(self, name: str) -> dict[str, Any] | None:
+        row = self.conn.execute("SELECT * FROM benchmarks WHERE name = ?", (name,)).fetchone()
+        return None if row is None else dict(row)
+
+    # submissions ----------------------------------------------------------------------------------------
+    def find_submission(self, checkpoint_sha256: str, benchmark: str) -> dict[str, Any] | None:
+        row = self.conn.execute(
+            "SELECT * FROM submissions WHERE checkpoint_sha256 = ? AND benchmark = ?",
+            (checkpoint_sha256, benchmark),
+        ).fetchone()
+        return None if row is None else _submission(row)
+
+    def check_name(self, name: str, checkpoint_sha256: str) -> None:
+        """Raise if ``name`` already belongs to another checkpoint."""
+        _check_name(self.conn.cursor(), name, checkpoint_sha256)
+
+    def add_submission(
+        self,
+        name: str,
+        checkpoint_sha256: str,
+        benchmark: str,
+        episodes_sha256: str,
+        manifest: dict[str, Any],
+        episodes: Sequence[dict[str, Any]],
+        eval_seconds: float,
+        trajectories: Sequence[dict[str, Any]] = (),
+        source: str | None = None,
+    ) -> tuple[int, bool]:
+        """Insert a submission and its episode rows; ``(id, False)`` if this checkpoint is already ranked."""
+        if not episodes:
+            raise LeaderboardError(f"submission {name!r} has no episode results")
+        with self.transaction() as cur:
+            row = cur.execute(
+                "SELECT id FROM submissions WHERE checkpoint_sha256 = ? AND benchmark = ?",
+                (checkpoint_sha256, benchmark),
+            ).fetchone()
+            if row is not None:
+                return int(row[0]), False
+            _check_name(cur, name, checkpoint_sha256)
+            bench = cur.execute(
+                "SELECT episodes_sha256 FROM benchmarks WHERE name = ?", (benchmark,)
+            ).fetchone()
+            if bench is None:
+                raise LeaderboardError(f"unknown benchmark {benchmark!r} in {self.path}")
+            if bench[0] != episodes_sha256:
+                raise LeaderboardError(
+                    f"results of {name!r} were played on episodes {episodes_sha256[:12]}..., "
+                    f"benchmark {benchmark!r} uses {bench[0][:12]}..."
+                )
+            cur.execute(
+                "INSERT INTO submissions (name, checkpoint_sha256, benchmark, episodes_sha256, manifest, "
+                "source, eval_seconds, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    name,
+                    checkpoint_sha256,
+                    benchmark,
+                    episodes_sha256,
+                    json.dumps(manifest, sort_keys=True),
+                    source,
+                    float(eval_seconds),
+                    _now(),
+                ),
+            )
+            sid = int(cur.lastrowid)
+            cols = ", ".join(METRICS)
+            cur.executemany(
+                f"INSERT INTO episodes (submission_id, idx, episode_id, {cols}) "
+                f"VALUES (?, ?, ?, {', '.join('?' * len(METRICS))})",
+                [
+                    (
+                        sid,
+                        i,
+                        None if e.get("episode_id") is None else str(e["episode_id"]),
+                        *(float(e[m]) for m in METRICS),
+                    )
+                    for i, e in enumerate(episodes)
+                ],
+            )
+            cur.executemany(
+                "INSERT INTO trajectories VALUES (?, ?, ?)",
+                [(sid, i, json.dumps(t)) for i, t in enumerate(trajectories)],
+            )
+        return sid, True
+
+    def submissions(self, benchmark: str | None = None) -> list[dict[str, Any]]:
+        q, args = "SELECT * FROM submissions", ()
+        if benchmark is not None:
+            q, args = q + " WHERE benchmark = ?", (benchmark,)
+        return [_submission(r) for r in self.conn.execute(q + " ORDER BY id", args)]
+
+    def episodes(self, submission_id: int) -> list[dict[str, Any]]:
+        rows = self.conn.execute(
+            "SELECT * FROM episodes WHERE submission_id = ? ORDER BY idx", (submission_id,)
+        )
+        return [dict(r) for r in rows]
+
+    def trajectories(self, submission_id: int) -> list[dict[str, Any]]:
+        rows = self.conn.execute(
+            "SELECT data FROM trajectories WHERE submission_id = ? ORDER BY idx", (submission_id,)
+        )
+        return [json.loads(r[0]) for r in rows]
+
+    # failures -------------------------------------------------------------------------------------------
+    def add_failure(
+        self,
+        name: str,
+        checkpoint_sha256: str,
+        benchmark: str,
+        reason: str,
+        detail: str,
+        manifest: dict[str, Any],
+    ) -> int:
+        """Record an evaluation that failed (the ranking never sees it)."""
+        with self.transaction() as cur:
+            cur.execute(
+                "INSERT INTO failures "
+                "(name, checkpoint_sha256, benchmark, reason, detail, manifest, created) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    name,
+                    checkpoint_sha256,
+                    benchmark,
+                    reason,
+                    detail,
+                    json.dumps(manifest, sort_keys=True),
+                    _now(),
+                ),
+            )
+            return int(cur.lastrowid)
+
+    def failures(self, benchmark: str | None = None) -> list[dict[str, Any]]:
+        q, args = "SELECT * FROM failures", ()
+        if benchmark is not None:
+            q, args = q + " WHERE benchmark = ?", (benchmark,)
+        return [_submission(r) for r in self.conn.execute(q + " ORDER BY id", args)]
+
+
+def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> None:
+    row = cur.execute(
+        "SELECT checkpoint_sha256 FROM submissions WHERE name = ? AND checkpoint_sha256 != ?",
+        (name, checkpoint_sha256),
+    ).fetchone()
+    if row is not None:
+        raise LeaderboardError(
+            f"submission name {name!r} is already used by another checkpoint "
+            f"(sha256 {row[0][:12]}...); choose another --name"
+        )
+
+
+def _submission(row: sqlite3.Row) -> dict[str, Any]:
+    d = dict(row)
+    d["manifest"] = json.loads(d["manifest"])
+    return d

@@ -1,0 +1,134 @@
+"""Submit: validate, evaluate on a benchmark in a child process, record the result or the failure."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from scene_import.atomic import atomic_dir
+from scene_import.paths import check_name, data_root
+
+from .benchmarks import DEFAULT_BENCHMARK, prepare_benchmark
+from .evaluate import EvalLimits, EvalResult, evaluate
+from .store import Store
+from .submission import Manifest, Submission, load_submission
+
+ARTIFACTS = ("training_curve", "trajectories")
+
+
+@dataclass
+class SubmitOutcome:
+    """``status``: ``ranked`` (new entry), ``duplicate`` (checkpoint already on the board) or ``failed``."""
+
+    status: str
+    name: str
+    benchmark: str
+    sha256: str
+    submission_id: int | None = None
+    failure_id: int | None = None
+    result: EvalResult | None = None
+
+    @property
+    def message(self) -> str:
+        if self.status == "ranked":
+            return f"{self.name}: ranked on {self.benchmark} (entry {self.submission_id})"
+        if self.status == "duplicate":
+            return (
+                f"{self.name}: checkpoint {self.sha256[:12]}... is already on {self.benchmark} "
+                f"(entry {self.submission_id}); not counted twice"
+            )
+        r = self.result
+        last = r.detail.strip().splitlines()[-1] if r.detail.strip() else ""
+        return f"{self.name}: evaluation failed ({r.reason}): {last}"
+
+
+def artifacts_dir(store: Store, sha256: str, benchmark: str) -> Path:
+    """Where a submission's copied artifacts (training curve, trajectories PNG) live beside the database."""
+    return store.path.parent / "leaderboard_artifacts" / f"{benchmark}-{sha256[:16]}"
+
+
+def _copy_artifacts(sub: Submission, dest: Path) -> None:
+    found = {k: sub.artifact(k) for k in ARTIFACTS}
+    if not any(found.values()):
+        return
+    with atomic_dir(dest, overwrite=True) as tmp:
+        for key, src in found.items():
+            if src is not None:
+                shutil.copyfile(src, tmp / f"{key}{src.suffix.lower()}")
+
+
+def submit(
+    target: str | Path,
+    name: str,
+    benchmark: str = DEFAULT_BENCHMARK,
+    root: str | Path | None = None,
+    db: str | Path | None = None,
+    manifest: str | Path | None = None,
+    limits: EvalLimits | None = None,
+    seed: int = 0,
+) -> SubmitOutcome:
+    """Evaluate ``target`` (run folder, checkpoint or manifest) on ``benchmark`` and record it.
+
+    User errors (bad file, unknown benchmark, tampered episodes, name taken, locked database) raise a
+    LeaderboardError before anything is written; agent faults return ``status='failed'`` with a failure row.
+    """
+    check_name(name, "submission name")
+    sub = load_submission(target, manifest)
+    with Store.open(root, db) as store:
+        prepared = prepare_benchmark(benchmark, store, root)
+        existing = store.find_submission(sub.sha256, benchmark)
+        if existing is not None:
+            return SubmitOutcome("duplicate", existing["name"], benchmark, sub.sha256, existing["id"])
+        store.check_name(name, sub.sha256)
+    result = evaluate(sub, prepared, limits or EvalLimits(), seed)
+    with Store.open(root, db) as store:
+        if not result.ok:
+            fid = store.add_failure(
+                name, sub.sha256, benchmark, result.reason, result.detail, sub.manifest.to_dict()
+            )
+            return SubmitOutcome("failed", name, benchmark, sub.sha256, failure_id=fid, result=result)
+        _copy_artifacts(sub, artifacts_dir(store, sub.sha256, benchmark))
+        sid, created = store.add_submission(
+            name,
+            sub.sha256,
+            benchmark,
+            prepared.episodes_sha256,
+            sub.manifest.to_dict(),
+            result.episodes,
+            result.seconds,
+            result.trajectories,
+            source=str(Path(target).expanduser().resolve()),
+        )
+    return SubmitOutcome(
+        "ranked" if created else "duplicate", name, benchmark, sub.sha256, sid, result=result
+    )
+
+
+BASELINES = {"random": "random", "oracle": "oracle-astar"}
+
+
+def submit_baselines(
+    benchmark: str = DEFAULT_BENCHMARK,
+    root: str | Path | None = None,
+    db: str | Path | None = None,
+    limits: EvalLimits | None = None,
+    seed: int = 0,
+    sensor_size: int = 64,
+) -> list[SubmitOutcome]:
+    """Submit the random and A* oracle baselines (manifests in ``<data_root>/baselines``) to a benchmark."""
+    out = []
+    for kind, entry_name in BASELINES.items():
+        folder = data_root(root) / "baselines" / kind
+        folder.mkdir(parents=True, exist_ok=True)
+        m = Manifest(
+            agent_kind=kind,
+            preset="-",
+            seed=seed,
+            code_version="baseline",
+            sensor_width=sensor_size,
+            sensor_height=sensor_size,
+        )
+        m.save(folder / "manifest.json")
+        out.append(submit(folder, entry_name, benchmark, root, db, limits=limits, seed=seed))
+    return out

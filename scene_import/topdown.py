@@ -1,0 +1,76 @@
+"""Top-down pictures of a navmap: free space by island, obstacles, a scale bar; optional paths on top."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
+
+from .atomic import atomic_file  # noqa: E402
+from .navmap import NavMap  # noqa: E402
+
+# 0 unknown/outside, 1 obstacle, 2 free (other islands), 3 free (largest island)
+CMAP = ListedColormap(["#f4f4f4", "#3b3b3b", "#f6c177", "#7fb3d5"])
+
+
+def navmap_image(nav: NavMap) -> np.ndarray:
+    """Category image (ny, nx) for imshow with origin='lower'."""
+    img = np.zeros(nav.shape, dtype=np.int8)
+    img[nav.obstacles] = 1
+    img[nav.free] = 2
+    img[nav.islands == nav.largest_island] = 3
+    return img.T
+
+
+def draw_navmap(ax, nav: NavMap, title: str | None = None) -> None:
+    """Draw a navmap in world coordinates on ``ax`` with a 1 m scale bar."""
+    x0, y0 = nav.origin
+    x1, y1 = nav.origin + np.array(nav.shape) * nav.resolution
+    ax.imshow(
+        navmap_image(nav), origin="lower", extent=(x0, x1, y0, y1), cmap=CMAP, vmin=0, vmax=3, interpolation="nearest"
+    )
+    ax.add_artist(AnchoredSizeBar(ax.transData, 1.0, "1 m", "lower right", pad=0.4, frameon=True, size_vertical=0.05))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def save_topdown(
+    nav: NavMap,
+    out: Path,
+    title: str | None = None,
+    paths: list[np.ndarray] | None = None,
+    points: dict[str, np.ndarray] | None = None,
+) -> Path:
+    """Write a top-down PNG of ``nav`` (with optional xy paths and labelled points) atomically."""
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=110)
+    draw_navmap(ax, nav, title)
+    for p in paths or []:
+        ax.plot(p[:, 0], p[:, 1], lw=1.2)
+    for label, xy in (points or {}).items():
+        xy = np.atleast_2d(xy)
+        ax.scatter(xy[:, 0], xy[:, 1], s=18, label=label, zorder=3)
+    if points:
+        ax.legend(loc="upper right", fontsize=7)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=CMAP(i)) for i in (1, 3, 2)]
+    ax.legend(
+        handles,
+        ["obstacle", "free (largest island)", "free (other islands)"],
+        loc="upper left",
+        fontsize=7,
+        framealpha=0.8,
+    )
+    fig.tight_layout()
+    out = Path(out)
+    with atomic_file(out) as fh:
+        fig.savefig(fh, format="png")
+    plt.close(fig)
+    return out

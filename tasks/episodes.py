@@ -1,0 +1,218 @@
+"""PointNav episodes: sampling on a navmap, and Habitat ``pointnav_v1`` JSON(.gz) import/export.
+
+Frames: ours is z-up (x, y on the floor); Habitat's is y-up with -z forward. Positions convert as
+``habitat (x, y, z) = (x_ours, z_ours, -y_ours)``; ``start_rotation`` is Habitat's [x, y, z, w] quaternion
+about +y by ``theta``, and our yaw (from +x, counter-clockwise) is ``theta + pi / 2``.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from scene_import import DistanceField, SceneBundle
+from scene_import.atomic import atomic_file
+from scene_import.paths import existing_file
+
+from .errors import TaskError
+from .metrics import SUCCESS_DISTANCE
+
+SPLITS = ("train", "val", "test")
+MIN_GEODESIC = 1.0  # meters, Habitat's lower bound
+MAX_GEODESIC = 30.0  # meters, Habitat's upper bound (scaled down to the home)
+RATIO_THRESHOLD = 1.1  # geodesic / euclidean below this is rejected ...
+RATIO_KEEP_PROB = 0.05  # ... except for this fraction (Habitat's rule)
+STARTS_PER_GOAL = 64  # candidate starts tried per goal distance field
+
+
+@dataclass
+class Episode:
+    """One start/goal pair in our (z-up) frame."""
+
+    episode_id: str
+    scene: str
+    start_xy: np.ndarray
+    start_yaw: float
+    goal_xy: np.ndarray
+    geodesic_distance: float
+    floor_z: float = 0.0
+    radius: float = SUCCESS_DISTANCE
+    scene_sha256: str = ""
+    info: dict = field(default_factory=dict)
+
+    def to_habitat(self) -> dict:
+        """The episode as a Habitat ``pointnav_v1`` record."""
+        theta = self.start_yaw - math.pi / 2
+        info = dict(self.info)
+        info["geodesic_distance"] = float(self.geodesic_distance)
+        if self.scene_sha256:
+            info["scene_sha256"] = self.scene_sha256
+        return {
+            "episode_id": self.episode_id,
+            "scene_id": f"scenes/{self.scene}/mesh.glb",
+            "start_position": to_habitat_xyz(self.start_xy, self.floor_z),
+            "start_rotation": [0.0, math.sin(theta / 2), 0.0, math.cos(theta / 2)],
+            "goals": [{"position": to_habitat_xyz(self.goal_xy, self.floor_z), "radius": self.radius}],
+            "info": info,
+        }
+
+    @classmethod
+    def from_habitat(cls, rec: dict) -> Episode:
+        """Parse a Habitat ``pointnav_v1`` record (KeyError/TypeError/ValueError on a malformed one)."""
+        sx, sy, sz = (float(v) for v in rec["start_position"])
+        gx, _, gz = (float(v) for v in rec["goals"][-1]["position"])
+        qx, qy, qz, qw = (float(v) for v in rec["start_rotation"])
+        theta = 2.0 * math.atan2(qy, qw)
+        info = dict(rec.get("info") or {})
+        radius = rec["goals"][-1].get("radius")
+        return cls(
+            episode_id=str(rec["episode_id"]),
+            scene=scene_name_from_id(str(rec["scene_id"])),
+            start_xy=np.array([sx, -sz]),
+            start_yaw=wrap_angle(theta + math.pi / 2),
+            goal_xy=np.array([gx, -gz]),
+            geodesic_distance=float(info.pop("geodesic_distance", float("nan"))),
+            floor_z=sy,
+            radius=float(radius) if radius is not None else SUCCESS_DISTANCE,
+            scene_sha256=str(info.pop("scene_sha256", "")),
+            info=info,
+        )
+
+
+def to_habitat_xyz(xy: np.ndarray, z: float) -> list[float]:
+    return [float(xy[0]), float(z), float(-xy[1])]
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in [-pi, pi)."""
+    return float((a + math.pi) % (2 * math.pi) - math.pi)
+
+
+def scene_name_from_id(scene_id: str) -> str:
+    """Our bundle name for a scene_id: ``scenes/<name>/mesh.glb`` or the file stem (Habitat datasets)."""
+    p = Path(scene_id)
+    if p.name == "mesh.glb" and p.parent.name:
+        return p.parent.name
+    return p.name.split(".")[0]
+
+
+def geodesic_range(bundle: SceneBundle) -> tuple[float, float]:
+    """Habitat's [1, 30] m, the upper end scaled to 0.8 x the home's diagonal."""
+    bounds = np.asarray(bundle.meta["bounds"], dtype=np.float64)
+    diag = float(np.linalg.norm(bounds[1, :2] - bounds[0, :2]))
+    return MIN_GEODESIC, max(MIN_GEODESIC + 0.5, min(MAX_GEODESIC, 0.8 * diag))
+
+
+def split_rng(split: str, seed: int) -> np.random.Generator:
+    """One independent random stream per (seed, split), so test episodes never repeat train ones."""
+    if split not in SPLITS:
+        raise TaskError(f"unknown split {split!r}: use one of {', '.join(SPLITS)}")
+    return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS.index(split), 0x9E3779B9]))
+
+
+def make_episodes(bundle: SceneBundle, split: str, n: int, seed: int = 0,
+                  progress: bool = False) -> list[Episode]:
+    """``n`` episodes on the home's largest island, deterministic by (seed, split)."""
+    if n < 1:
+        raise TaskError(f"number of episodes must be >= 1, got {n}")
+    rng = split_rng(split, seed)
+    nav = bundle.navmap
+    lo, hi = geodesic_range(bundle)
+    episodes: list[Episode] = []
+    tries = 0
+    bar = tqdm(total=n, desc=f"episodes {bundle.name}/{split}", disable=not progress, unit="ep")
+    while len(episodes) < n:
+        tries += 1
+        if tries > 50 * n + 200:
+            raise TaskError(
+                f"scene {bundle.name!r}: could not sample episodes with geodesic in [{lo}, {hi:.1f}] m"
+            )
+        goal = nav.sample_free(rng, 1, island=nav.largest_island)[0]
+        field_ = DistanceField(nav, goal)
+        starts = nav.sample_free(rng, STARTS_PER_GOAL, island=nav.largest_island)
+        geo = field_(starts)
+        euc = np.linalg.norm(starts - goal, axis=-1)
+        ok = np.isfinite(geo) & (geo >= lo) & (geo <= hi)
+        hard = geo / np.maximum(euc, 1e-9) >= RATIO_THRESHOLD
+        ok &= hard | (rng.random(len(starts)) < RATIO_KEEP_PROB)
+        if not ok.any():
+            continue
+        k = int(rng.choice(np.nonzero(ok)[0]))
+        episodes.append(Episode(
+            episode_id=str(len(episodes)), scene=bundle.name, start_xy=starts[k],
+            start_yaw=float(rng.uniform(-math.pi, math.pi)), goal_xy=goal, geodesic_distance=float(geo[k]),
+            floor_z=nav.floor_z, scene_sha256=bundle.sha256,
+            info={"euclidean_distance": float(euc[k]), "split": split, "seed": int(seed)},
+        ))
+        bar.update(1)
+    bar.close()
+    return episodes
+
+
+def save_episodes(path: str | Path, episodes: list[Episode]) -> Path:
+    """Write episodes atomically as Habitat ``pointnav_v1`` JSON (gzip if the name ends in .gz)."""
+    path = Path(path)
+    text = json.dumps({"episodes": [e.to_habitat() for e in episodes]})
+    with atomic_file(path, "wb") as fh:
+        data = text.encode()
+        fh.write(gzip.compress(data, mtime=0) if path.suffix == ".gz" else data)
+    return path
+
+
+def load_episodes(path: str | Path, bundle: SceneBundle | None = None) -> list[Episode]:
+    """Read a ``pointnav_v1`` JSON(.gz) file; with ``bundle``, check scene and that points are navigable."""
+    path = existing_file(path, "episodes file")
+    try:
+        raw = path.read_bytes()
+        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
+        doc = json.loads(text)
+    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TaskError(f"{path}: malformed episodes file ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(doc, dict) or not isinstance(doc.get("episodes"), list):
+        raise TaskError(f"{path}: malformed episodes file (expected an object with an 'episodes' list)")
+    episodes = []
+    for i, rec in enumerate(doc["episodes"]):
+        try:
+            episodes.append(Episode.from_habitat(rec))
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise TaskError(f"{path}: malformed episode #{i} ({type(exc).__name__}: {exc})") from exc
+    if not episodes:
+        raise TaskError(f"{path}: the episodes file holds no episodes")
+    if bundle is not None:
+        for ep in episodes:
+            check_episode(path, ep, bundle)
+    return episodes
+
+
+def check_episode(path: Path, ep: Episode, bundle: SceneBundle) -> None:
+    """Raise TaskError if ``ep`` belongs to another scene or its start/goal is off the navigable map."""
+    source_stem = Path(str(bundle.meta.get("source", {}).get("path", ""))).name.split(".")[0]
+    if ep.scene_sha256:
+        other = ep.scene_sha256 != bundle.sha256
+    else:
+        other = ep.scene not in (bundle.name, source_stem)
+    if other:
+        raise TaskError(
+            f"{path}: episode {ep.episode_id} is for scene {ep.scene!r}"
+            f"{' (mesh sha256 ' + ep.scene_sha256[:12] + ')' if ep.scene_sha256 else ''}, not {bundle.name!r}"
+        )
+    nav = bundle.navmap
+    for what, xy in (("start", ep.start_xy), ("goal", ep.goal_xy)):
+        if not bool(nav.is_free(xy)):
+            raise TaskError(
+                f"{path}: episode {ep.episode_id}: {what} {np.round(xy, 3).tolist()} is off the "
+                f"navigable map of scene {bundle.name!r}"
+            )
+    if nav.island_at(ep.start_xy) != nav.island_at(ep.goal_xy):
+        raise TaskError(f"{path}: episode {ep.episode_id}: start and goal lie on different islands")
+
+
+def default_episodes_path(bundle: SceneBundle, split: str) -> Path:
+    """Where ``benchmark episodes make`` writes a split: ``<bundle>/episodes/<split>.json.gz``."""
+    return bundle.path / "episodes" / f"{split}.json.gz"

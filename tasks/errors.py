@@ -1,0 +1,9 @@
+"""The tasks package's user-facing error."""
+
+from __future__ import annotations
+
+from scene_import.errors import AstarNavError
+
+
+class TaskError(AstarNavError):
+    """Bad task input: an episodes file, a goal, an action or an env argument (the message says why)."""

@@ -1,0 +1,151 @@
+"""``make_env``: a batched PointNav env over ``num_envs`` with auto-reset and per-episode metrics.
+
+On CUDA it is one ManiSkill env on the GPU backend (``physx_cuda``, many sub-scenes); on the CPU,
+where ManiSkill's ``physx_cpu`` holds one env, it steps ``num_envs`` env instances in one process.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from scene_import import SceneBundle
+
+from .errors import TaskError
+from .goals import GoalProvider
+from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, PointNavTLEnv, resolve_episodes
+
+METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions", "geodesic_distance")
+ENV_IDS = {"PointNav-v1": PointNavEnv, "PointNavTL-v1": PointNavTLEnv}
+
+
+class PointNavVecEnv:
+    """Steps a list of ``PointNavEnv`` (one GPU env with N sub-scenes, or N CPU envs) as one batch of N."""
+
+    def __init__(self, envs: list[PointNavEnv], seed: int = 0, shuffle: bool = True) -> None:
+        self.envs = envs
+        self.sizes = [e.num_envs for e in envs]
+        self.num_envs = sum(self.sizes)
+        first = envs[0]
+        self.device = first.device
+        self.num_actions = first.num_actions
+        self.navmap = first.navmap
+        self.bundle = first.bundle
+        self.episodes = first.episodes
+        self.max_episode_steps = MAX_EPISODE_STEPS
+        self.shuffle = shuffle
+        self._seed = seed
+        self._rng = np.random.default_rng(seed)
+        self._cursor = 0
+
+    def _pick(self, n: int) -> list[int]:
+        """Next episode indices: random (train) or in file order, cycling (evaluation)."""
+        if self.shuffle:
+            return self._rng.integers(0, len(self.episodes), size=n).tolist()
+        out = [(self._cursor + k) % len(self.episodes) for k in range(n)]
+        self._cursor += n
+        return out
+
+    def reset(self, seed: int | None = None) -> tuple[dict, dict]:
+        """Reset every env to a new episode; ``seed`` restarts the episode order."""
+        if seed is not None:
+            self._seed = int(seed)
+            self._rng = np.random.default_rng(self._seed)
+            self._cursor = 0
+        obs, infos = [], []
+        for k, env in enumerate(self.envs):
+            o, i = env.reset(seed=self._seed + k, options={"episode_index": self._pick(env.num_envs)})
+            obs.append(o)
+            infos.append(i)
+        info = _cat(infos)
+        return _cat(obs), {"positions": info["positions"], "yaw": info["yaw"],
+                           "episode_index": info["episode_index"]}
+
+    def check_actions(self, actions) -> torch.Tensor:
+        a = torch.as_tensor(actions)
+        if a.dtype.is_floating_point or a.dtype == torch.bool:
+            raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
+        a = a.reshape(-1).long()
+        if a.numel() != self.num_envs:
+            raise TaskError(f"expected {self.num_envs} actions, got {a.numel()}")
+        if bool(((a < 0) | (a >= self.num_actions)).any()):
+            raise TaskError(f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1}")
+        return a
+
+    def step(self, actions) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+        """One step of every env; finished envs report ``info["episode"]`` and start a new episode."""
+        a = self.check_actions(actions)
+        obs_l, rew_l, term_l, trunc_l, info_l = [], [], [], [], []
+        start = 0
+        for env, n in zip(self.envs, self.sizes, strict=True):
+            obs, rew, term, _, info = env.step(a[start:start + n].to(env.device))
+            start += n
+            steps = info["elapsed_steps"].clone()
+            trunc = (steps >= self.max_episode_steps) & ~term
+            done = term | trunc
+            info["steps"] = steps.float()
+            info["done"] = done
+            if bool(done.any()):
+                idx = torch.nonzero(done).reshape(-1)
+                new_obs, new_info = env.reset(options={"env_idx": idx, "episode_index": self._pick(len(idx))})
+                obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
+                info["next_positions"] = new_info["positions"].clone()
+                info["next_episode_index"] = new_info["episode_index"].clone()
+            else:
+                info["next_positions"] = info["positions"]
+                info["next_episode_index"] = info["episode_index"]
+            obs_l.append(obs)
+            rew_l.append(rew)
+            term_l.append(term)
+            trunc_l.append(trunc)
+            info_l.append(info)
+        info = _cat(info_l)
+        done = info["done"]
+        out_info = {"positions": info["positions"], "yaw": info["yaw"], "next_positions": info["next_positions"],
+                    "episode_index": info["next_episode_index"], "done_mask": done, "goal_index": info["goal_index"]}
+        if bool(done.any()):
+            out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, "steps", "episode_index")}
+        return _cat(obs_l), torch.cat(rew_l).float(), torch.cat(term_l), torch.cat(trunc_l), out_info
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return mask.reshape(-1, *([1] * (like.ndim - 1)))
+
+
+def _cat(dicts: list[dict]) -> dict:
+    if len(dicts) == 1:
+        return dicts[0]
+    return {k: torch.cat([d[k] for d in dicts]) for k, v in dicts[0].items() if isinstance(v, torch.Tensor)}
+
+
+def make_env(scene: str = "quantico-0", episodes=None, split: str = "train", num_envs: int = 1,
+             sensor_width: int = 64, sensor_height: int = 64, goal_provider: GoalProvider | None = None,
+             stop_action: bool = False, data_root=None, seed: int = 0, sim_backend: str = "auto",
+             shuffle: bool | None = None, obs_mode: str = "rgb+depth", env_id: str = "PointNav-v1",
+             **env_kwargs) -> PointNavVecEnv:
+    """A batched PointNav env (see ``docs/contracts.md``); ``shuffle`` defaults to True on the train split."""
+    if num_envs < 1:
+        raise TaskError(f"num_envs must be >= 1, got {num_envs}")
+    if env_id not in ENV_IDS:
+        raise TaskError(f"unknown env id {env_id!r}: use one of {', '.join(ENV_IDS)}")
+    if sim_backend == "auto":
+        sim_backend = "physx_cuda" if torch.cuda.is_available() and num_envs > 1 else "physx_cpu"
+    cls = ENV_IDS[env_id]
+    scene_name = scene
+    if cls is PointNavTLEnv and env_kwargs.get("phase", "train") == "transfer":
+        scene_name = env_kwargs.get("transfer_scene", "pleasant-0")
+    eps = resolve_episodes(SceneBundle.load(scene_name, data_root), episodes, split, seed)
+    render_backend = "gpu" if torch.cuda.is_available() else "cpu"
+    common = dict(scene=scene, episodes=eps, split=split, data_root=data_root, goal_provider=goal_provider,
+                  stop_action=stop_action, sensor_width=sensor_width, sensor_height=sensor_height,
+                  obs_mode=obs_mode, render_backend=render_backend, episode_seed=seed, **env_kwargs)
+    if sim_backend.startswith("physx_cuda") or sim_backend == "gpu":
+        envs = [cls(num_envs=num_envs, sim_backend=sim_backend, **common)]
+    else:
+        envs = [cls(num_envs=1, sim_backend=sim_backend, **common) for _ in range(num_envs)]
+    vec = PointNavVecEnv(envs, seed=seed, shuffle=split == "train" if shuffle is None else shuffle)
+    return vec

@@ -1,0 +1,216 @@
+"""Submission and held-out evaluation end to end on the real PointNav env (SAPIEN rendering, 32x32).
+
+The child process builds ``tasks.make_env`` and the agent from the registry. Failure handling uses
+test-only agent kinds defined here (importable in the spawned child as ``test_leaderboard_eval``).
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+import pickle
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from benchmark.cli import main as cli_main
+from leaderboard import (
+    BenchmarkDef,
+    EvalLimits,
+    LeaderboardError,
+    Manifest,
+    Store,
+    SubmissionRefused,
+    leaderboard,
+    register_benchmark_def,
+    register_kind,
+    submit,
+)
+from scene_import import DistanceField
+
+BENCH = BenchmarkDef("eval-test-v1", "quantico-0", "quantico", 0, n_episodes=2, episode_seed=7)
+LIMITS = EvalLimits(episode_s=60, total_s=400, startup_s=300, progress=False)
+
+
+class FieldAgent:
+    """Descends the geodesic distance field of the goal it reads from ``pointgoal`` and its pose."""
+
+    def __init__(self, navmap) -> None:
+        self.nav, self.field, self.goal = navmap, None, None
+
+    def act(self, obs):
+        pos, yaw = obs["positions"][0].double().numpy(), float(obs["yaw"][0])
+        rho, phi = obs["pointgoal"][0].tolist()
+        goal = pos + rho * np.array([math.cos(yaw + phi), math.sin(yaw + phi)])
+        if self.field is None or np.linalg.norm(goal - self.goal) > 0.3:
+            self.field, self.goal = DistanceField(self.nav, goal), goal
+        angles = yaw + np.deg2rad(np.arange(-180, 180, 10))
+        ahead = self.field(pos + 0.25 * np.stack([np.cos(angles), np.sin(angles)], axis=1))
+        err = (angles[int(np.argmin(np.nan_to_num(ahead, posinf=1e9)))] - yaw + math.pi) % (
+            2 * math.pi
+        ) - math.pi
+        return torch.tensor([0 if abs(err) < math.radians(5) else (1 if err > 0 else 2)])
+
+    def reset(self, done_mask) -> None:
+        self.field = None
+
+
+class CrashingAgent:
+    """Raises on its second action."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def act(self, obs):
+        assert obs["rgb"].shape == (1, 32, 32, 3) and obs["rgb"].float().std() > 0  # a real rendered frame
+        self.calls += 1
+        if self.calls > 1:
+            raise RuntimeError("agent exploded on purpose")
+        return torch.zeros(1, dtype=torch.long)
+
+    def reset(self, done_mask) -> None:
+        pass
+
+
+class NaNAgent(CrashingAgent):
+    def act(self, obs):
+        return torch.full((1,), float("nan"))
+
+
+class HangingAgent(CrashingAgent):
+    def act(self, obs):
+        time.sleep(3600)
+
+
+class WritesMarker:
+    """Unpickling this would call ``open(marker, 'w')``."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def field_agent(env, manifest, ctx):
+    return FieldAgent(env.navmap)
+
+
+def crashing_agent(env, manifest, ctx):
+    return CrashingAgent()
+
+
+def nan_agent(env, manifest, ctx):
+    return NaNAgent()
+
+
+def hanging_agent(env, manifest, ctx):
+    return HangingAgent()
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    register_benchmark_def(BENCH)
+    for kind in ("field", "crashing", "nan", "hanging"):
+        register_kind(f"test-{kind}", f"test_leaderboard_eval:{kind}_agent")
+    return tmp_path_factory.mktemp("lbdata")
+
+
+def baseline(root, kind: str, seed: int = 0):
+    folder = root / "subs" / f"{kind}-{seed}"
+    folder.mkdir(parents=True, exist_ok=True)
+    Manifest(agent_kind=kind, seed=seed, sensor_width=32, sensor_height=32).save(folder / "manifest.json")
+    return folder
+
+
+def test_submission_is_ranked_and_resubmission_is_recognised(root):
+    out = submit(baseline(root, "test-field"), "field-oracle", BENCH.name, root, limits=LIMITS)
+    assert out.status == "ranked", out.message
+    store = Store.open(root)
+    rows = store.episodes(out.submission_id)
+    assert len(rows) == 2 and [r["episode_id"] for r in rows] == ["0", "1"]
+    assert min(r["success"] for r in rows) == 1.0 and min(r["spl"] for r in rows) > 0.8
+    assert all(10 < r["steps"] < 500 and r["geodesic_distance"] > 1 for r in rows)
+    sub = store.submissions(BENCH.name)[0]
+    assert sub["episodes_sha256"] == store.benchmark(BENCH.name)["episodes_sha256"]
+    trajs = store.trajectories(out.submission_id)
+    assert len(trajs) == 2 and len(trajs[0]["xy"]) > 3
+    again = submit(baseline(root, "test-field"), "field-again", BENCH.name, root, limits=LIMITS)
+    assert again.status == "duplicate" and again.submission_id == out.submission_id
+    assert len(store.submissions(BENCH.name)) == 1
+    with pytest.raises(LeaderboardError, match="already used by another checkpoint"):
+        submit(baseline(root, "test-field", seed=1), "field-oracle", BENCH.name, root, limits=LIMITS)
+    assert [e.name for e in leaderboard(store, BENCH.name)] == ["field-oracle"]
+
+
+@pytest.mark.parametrize(
+    ("kind", "reason", "detail"),
+    [
+        ("test-crashing", "agent raised in act", "agent exploded on purpose"),
+        ("test-nan", "NaN action", "NaN"),
+    ],
+)
+def test_faulty_agent_yields_failure_record_and_board_is_untouched(root, kind, reason, detail):
+    store = Store.open(root)
+    before = [s["id"] for s in store.submissions()]
+    out = submit(baseline(root, kind), f"bad-{kind}", BENCH.name, root, limits=LIMITS)
+    assert out.status == "failed" and out.result.reason == reason and detail in out.result.detail
+    fail = [f for f in store.failures() if f["id"] == out.failure_id][0]
+    assert (
+        fail["reason"] == reason and fail["name"] == f"bad-{kind}" and fail["manifest"]["agent_kind"] == kind
+    )
+    assert [s["id"] for s in store.submissions()] == before
+
+
+def test_agent_past_its_time_limit_is_killed(root):
+    limits = EvalLimits(episode_s=3, total_s=400, startup_s=300, progress=False)
+    t0 = time.monotonic()
+    out = submit(baseline(root, "test-hanging"), "sleepy", BENCH.name, root, limits=limits)
+    assert out.status == "failed" and out.result.reason == "episode time limit"
+    assert time.monotonic() - t0 < 200
+    assert all(s["name"] != "sleepy" for s in Store.open(root).submissions())
+
+
+def test_bad_input_is_refused_without_rows(root, tmp_path):
+    store = Store.open(root)
+    n_sub, n_fail = len(store.submissions()), len(store.failures())
+    marker = tmp_path / "pwned"
+    evil = tmp_path / "evil.pt"
+    evil.write_bytes(pickle.dumps({"actor_state_dict": WritesMarker(str(marker))}, protocol=2))
+    evil.with_suffix(".json").write_text(json.dumps({"agent_kind": "policy"}))
+    with pytest.raises(SubmissionRefused, match="not a weights-only checkpoint"):
+        submit(evil, "evil", BENCH.name, root, limits=LIMITS)
+    assert not marker.exists()
+    with pytest.raises(LeaderboardError, match="unknown benchmark 'nope'"):
+        submit(baseline(root, "random"), "r", "nope", root, limits=LIMITS)
+    episodes = BENCH.episodes_path(root)
+    original = episodes.read_bytes()
+    doc = json.loads(gzip.decompress(original))
+    doc["episodes"][0]["info"]["geodesic_distance"] += 1.0
+    episodes.write_bytes(gzip.compress(json.dumps(doc).encode()))
+    try:
+        with pytest.raises(LeaderboardError, match="was changed"):
+            submit(baseline(root, "random"), "r", BENCH.name, root, limits=LIMITS)
+        episodes.unlink()
+        with pytest.raises(LeaderboardError, match="are missing"):
+            submit(baseline(root, "random"), "r", BENCH.name, root, limits=LIMITS)
+    finally:
+        episodes.write_bytes(original)
+    assert (len(store.submissions()), len(store.failures())) == (n_sub, n_fail)
+    # the CLI prints the same clear errors and exits 2
+    assert (
+        cli_main(["submit", str(evil), "--name", "evil", "--benchmark", BENCH.name, "--data-root", str(root)])
+        == 2
+    )
+
+
+def test_cli_leaderboard_table_and_site(root, tmp_path, capsys):
+    assert cli_main(["leaderboard", "--data-root", str(root), "--benchmark", BENCH.name, "--failures"]) == 0
+    out = capsys.readouterr().out
+    assert "field-oracle" in out and "SPL" in out and "agent raised in act" in out
+    assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(tmp_path / "site")]) == 0
+    index = (tmp_path / "site" / "index.html").read_text()
+    assert 'data-name="field-oracle"' in index

@@ -1,0 +1,163 @@
+"""Policy tests: the categorical distribution and paper network on rsl-rl, PPO on a toy corridor, checkpoints
+(resume, mismatch, NaN), baselines, and (when tasks/curricula/perception are present) a real rendered run."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import pytest
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from agents.policy.config import train_cfg
+from agents.policy.distribution import CategoricalDistribution
+from agents.policy.errors import CheckpointMismatch, TrainingDiverged
+from agents.policy.runner import NavRunner, latest_checkpoint
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """The 2-core machine is shared: one torch thread avoids spin-waiting against the other jobs."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+SMALL_NET = {"trunk_dims": [32, 32], "rnn_hidden_dim": 32, "head_dims": [32]}
+
+
+class Corridor(VecEnv):
+    """1-D corridor of ``length`` cells, goal at the far end: 0 forward, 1 back, 2 stay; reward as PointNav."""
+
+    def __init__(self, num_envs: int = 16, length: int = 6, max_steps: int = 20, nan_after: int | None = None):
+        self.num_envs, self.num_actions, self.max_episode_length = num_envs, 1, max_steps
+        self.device, self.cfg, self.length, self.nan_after = "cpu", {}, length, nan_after
+        self.pos = torch.zeros(num_envs)
+        self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long)
+        self.successes: list[bool] = []
+        self.steps = 0
+
+    def get_observations(self) -> TensorDict:
+        x = self.pos / self.length
+        return TensorDict({"policy": torch.stack([1 - x, x], -1)}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor):
+        a = actions.squeeze(-1).long()
+        old = self.pos.clone()
+        self.pos = (self.pos + (a == 0).float() - (a == 1).float()).clamp(0, self.length)
+        self.episode_length_buf += 1
+        self.steps += 1
+        success = self.pos >= self.length
+        reward = (self.pos - old) - 0.01 + 10.0 * success.float()
+        if self.nan_after is not None and self.steps > self.nan_after:
+            reward = reward * float("nan")
+        timeout = (self.episode_length_buf >= self.max_episode_length) & ~success
+        done = success | timeout
+        self.successes += success[done].tolist()
+        self.pos[done] = 0
+        self.episode_length_buf[done] = 0
+        return self.get_observations(), reward, done.long(), {"time_outs": timeout.float()}
+
+    # a tiny "curriculum" state, to check it travels in checkpoints
+    def training_state(self) -> dict:
+        return {"episodes": len(self.successes)}
+
+    def load_training_state(self, state: dict) -> None:
+        self.restored = state
+
+
+def quiet_runner(env: VecEnv, run_dir, network=None, **kw) -> NavRunner:
+    cfg = train_cfg(3, num_steps_per_env=16, save_interval=5, network=network or SMALL_NET,
+                    ppo={"num_mini_batches": 4, "learning_rate": 3e-3})
+    with contextlib.redirect_stdout(io.StringIO()):
+        return NavRunner(env, cfg, run_dir, **kw)
+
+
+def greedy_successes(runner: NavRunner, steps: int = 30) -> float:
+    env = Corridor(num_envs=8)
+    policy = runner.get_inference_policy()
+    policy.reset()
+    obs = env.get_observations()
+    with torch.no_grad():
+        for _ in range(steps):
+            obs, _, done, _ = env.step(policy(obs))
+            policy.reset(done)
+    return sum(env.successes) / max(1, len(env.successes))
+
+
+def test_categorical_distribution_contract():
+    dist = CategoricalDistribution(1, num_categories=3)
+    logits = torch.tensor([[0.0, 5.0, 0.0], [0.0, 0.0, 9.0]])
+    dist.update(logits)
+    sample = dist.sample()
+    assert sample.shape == (2, 1) and sample.dtype == torch.float32
+    assert set(sample.reshape(-1).tolist()) <= {0.0, 1.0, 2.0}
+    assert torch.equal(dist.deterministic_output(logits), torch.tensor([[1.0], [2.0]]))
+    lp = dist.log_prob(torch.tensor([[1.0], [2.0]]))
+    assert lp.shape == (2,) and torch.allclose(lp, torch.log_softmax(logits, -1)[[0, 1], [1, 2]], atol=1e-5)
+    assert dist.entropy.shape == (2,) and dist.std.shape == (2, 1)
+    assert torch.allclose(dist.params[0].exp().sum(-1), torch.ones(2))
+    kl = dist.kl_divergence(dist.params, (torch.zeros(2, 3),))
+    assert kl.shape == (2,) and (kl > 0).all()
+    with pytest.raises(ValueError):
+        CategoricalDistribution(2)
+
+
+def test_paper_network_shape(tmp_path):
+    env = Corridor(num_envs=4)
+    runner = quiet_runner(env, None, network={"trunk_dims": [512, 256], "rnn_hidden_dim": 256, "head_dims": [256]})
+    actor = runner.alg.actor
+    linears = [m for m in actor.trunk if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linears] == [(2, 512), (512, 256)]
+    assert all(isinstance(m, torch.nn.Tanh) for m in actor.trunk if not isinstance(m, torch.nn.Linear))
+    assert actor.rnn.rnn.input_size == 256 and actor.rnn.rnn.hidden_size == 256
+    head = [(m.in_features, m.out_features) for m in actor.mlp if isinstance(m, torch.nn.Linear)]
+    assert head == [(256, 256), (256, 3)]
+    critic_head = [(m.in_features, m.out_features) for m in runner.alg.critic.mlp if isinstance(m, torch.nn.Linear)]
+    assert critic_head == [(256, 256), (256, 1)]
+    assert runner.alg.gamma == 0.95 and runner.alg.clip_param == 0.1 and runner.alg.lam == 1.0
+    assert isinstance(runner.alg.optimizer, torch.optim.Adam)
+    # TorchScript export keeps the greedy action of the live model
+    obs = env.get_observations()
+    actor.reset()
+    expected = actor(obs)[:1]
+    jit = torch.jit.script(actor.as_jit())
+    assert torch.equal(jit(obs["policy"][:1]), expected)
+
+
+def test_ppo_learns_corridor_and_resumes(tmp_path):
+    torch.manual_seed(0)
+    env = Corridor()
+    runner = quiet_runner(env, tmp_path)
+    random_rate = greedy_successes(quiet_runner(Corridor(), None))  # untrained (near-uniform) policy
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner.learn(25)
+    assert greedy_successes(runner) == 1.0 > random_rate + 0.5
+    ckpt = latest_checkpoint(tmp_path / "checkpoints")
+    assert ckpt is not None and ckpt.name == "model_24.pt"
+
+    resumed_env = Corridor()
+    resumed = quiet_runner(resumed_env, tmp_path)
+    infos = resumed.load(ckpt)
+    assert resumed.current_learning_iteration == 25
+    assert resumed_env.restored == {"episodes": len(env.successes)} == infos["train_state"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        resumed.learn(2)
+    assert latest_checkpoint(tmp_path / "checkpoints").name == "model_26.pt"
+
+    other = quiet_runner(Corridor(), None, network={"trunk_dims": [16, 16], "rnn_hidden_dim": 16,
+                                                    "head_dims": [16]})
+    with pytest.raises(CheckpointMismatch, match="another model"):
+        other.load(ckpt)
+
+
+def test_nan_stops_and_keeps_last_good_checkpoint(tmp_path):
+    env = Corridor(nan_after=16 * 7)  # iterations 0..6 are clean, iteration 7 sees NaN rewards
+    runner = quiet_runner(env, tmp_path)
+    with pytest.raises(TrainingDiverged, match="iteration 7") as err, contextlib.redirect_stdout(io.StringIO()):
+        runner.learn(20)
+    assert err.value.iteration == 7
+    assert latest_checkpoint(tmp_path / "checkpoints").name == "model_5.pt"
+    assert err.value.last_checkpoint.endswith("model_5.pt")

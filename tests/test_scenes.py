@@ -1,0 +1,266 @@
+"""Scene bundles: procedural homes, mesh import, navmaps, SAPIEN rendering, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from scene_import import (
+    AstarNavError,
+    SceneBundle,
+    SceneError,
+    build_procedural,
+    compute_navmap,
+    import_mesh,
+    scenes_dir,
+)
+from scene_import.bundle import as_mesh
+from scene_import.navmap import NavMapConfig
+from scene_import.procedural import build_home
+from scene_import.sapien_scene import BundleViewer
+from scene_import.sources import Y_UP_TO_Z_UP
+from tests.scene_fixtures import box_room_with_pillar, two_rooms
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("data")
+
+
+@pytest.fixture(scope="module")
+def home(root) -> SceneBundle:
+    return build_procedural("quantico", 0, data_root=root)
+
+
+def test_procedural_homes_are_deterministic_and_plausible(tmp_path):
+    for family in ("quantico", "pleasant"):
+        a = build_procedural(family, 3, data_root=tmp_path / "a")
+        b = build_procedural(family, 3, data_root=tmp_path / "b")
+        assert a.sha256 == b.sha256
+        layout = a.meta["layout"]
+        assert 3 <= len(layout["rooms"]) <= 6
+        w, d = layout["size"]
+        assert 8 <= max(w, d) <= 15
+        assert a.navmap.islands.max() == 1, "all rooms must be reachable"
+        assert a.navmap.area_m2 > 0.5 * w * d
+    q, p = build_home("quantico", 1)[1], build_home("pleasant", 1)[1]
+    assert q["rooms"] != p["rooms"]
+
+
+def test_render_depth_at_centre_matches_wall_distance(tmp_path):
+    bundle = import_mesh_scene(box_room_with_pillar(), "box", tmp_path)
+    viewer = BundleViewer(bundle, 64, 64)
+    # from (0.8, 0.6) looking along +x the nearest surface straight ahead is the east wall's inner face at x=4
+    frame = viewer.view(np.array([0.8, 0.6]), 0.0)
+    assert frame.rgb.dtype == np.uint8 and frame.rgb.shape == (64, 64, 3)
+    centre = frame.depth[31:33, 31:33, 0].mean()
+    assert abs(centre - 3.2) < 0.02
+    # looking at the pillar (its west face at x=1.75) from (0.5, 1.5)
+    frame = viewer.view(np.array([0.5, 1.5]), 0.0)
+    assert abs(frame.depth[31:33, 31:33, 0].mean() - 1.25) < 0.02
+    assert frame.rgb[28:36, 28:36, 1].mean() > frame.rgb[28:36, 28:36, 0].mean() + 30  # the pillar is green
+
+
+def test_rooms_render_in_different_colours(home):
+    viewer = BundleViewer(home, 64, 64)
+    rooms = home.meta["layout"]["rooms"]
+    means = []
+    for r in rooms[:2]:
+        x0, y0, x1, y1 = r["bounds"]
+        xy = np.array([x0 + 0.6, (y0 + y1) / 2])
+        xy = nearest_free(home, xy)
+        frame = viewer.view(xy, np.pi)  # facing the room's west wall
+        means.append(frame.rgb.reshape(-1, 3).astype(float).mean(axis=0))
+        assert frame.depth.max() <= 10.0 and frame.depth.min() > 0.0
+    assert np.linalg.norm(means[0] - means[1]) > 15
+
+
+def nearest_free(bundle: SceneBundle, xy: np.ndarray) -> np.ndarray:
+    nav = bundle.navmap
+    cells = nav.cell_to_world(np.argwhere(nav.islands == nav.largest_island))
+    return cells[np.argmin(np.linalg.norm(cells - xy, axis=1))]
+
+
+def import_mesh_scene(scene: trimesh.Scene, name: str, root: Path, up: str = "z", suffix: str = ".glb") -> SceneBundle:
+    path = root / f"{name}{suffix}"
+    scene.export(path)
+    return import_mesh(path, name, up=up, data_root=root)
+
+
+def test_navmap_of_box_room_with_pillar_matches_analytic_area():
+    nav = compute_navmap(as_mesh(box_room_with_pillar()))
+    r = NavMapConfig().agent_radius
+    expected = (4 - 2 * r) * (3 - 2 * r) - (0.5**2 + 4 * 0.5 * r + np.pi * r**2)
+    assert abs(nav.area_m2 - expected) / expected < 0.03
+    assert abs(nav.floor_z) < 1e-6
+    assert nav.islands.max() == 1, "the pillar's inside must not be free"
+    assert not nav.is_free(np.array([[2.0, 1.5]]))[0]
+    assert nav.is_free(np.array([[1.0, 1.0]]))[0]
+
+
+def test_narrow_doorway_disconnects_rooms():
+    r = NavMapConfig().agent_radius
+    narrow = compute_navmap(as_mesh(two_rooms(door_width=1.5 * r)))
+    wide = compute_navmap(as_mesh(two_rooms(door_width=0.9)))
+    a, b = np.array([1.5, 1.5]), np.array([4.5, 1.5])
+    assert narrow.island_at(a) != narrow.island_at(b)
+    assert wide.island_at(a) == wide.island_at(b) > 0
+
+
+def test_y_up_and_z_up_copies_give_the_same_map(tmp_path):
+    scene = box_room_with_pillar()
+    z_up = import_mesh_scene(scene, "zup", tmp_path)
+    y_scene = scene.copy()
+    y_scene.apply_transform(np.linalg.inv(Y_UP_TO_Z_UP))  # what a habitat / glTF y-up export looks like
+    y_up = import_mesh_scene(y_scene, "yup", tmp_path, up="y", suffix=".obj")
+    assert z_up.navmap.shape == y_up.navmap.shape
+    assert (z_up.navmap.free == y_up.navmap.free).mean() > 0.999
+    assert abs(z_up.navmap.area_m2 - y_up.navmap.area_m2) < 0.05
+    assert y_up.meta["up"] == "y" and len(y_up.meta["source"]["sha256"]) == 64
+
+
+def test_scale_is_applied(tmp_path):
+    scene = box_room_with_pillar()
+    scene.apply_scale(100.0)  # a mesh in centimetres
+    path = export(scene, tmp_path / "cm.ply")
+    with pytest.raises(SceneError, match="not a building"):
+        import_mesh(path, "cm", data_root=tmp_path)
+    scaled = import_mesh(path, "cm-scaled", scale=0.01, data_root=tmp_path)
+    ref = compute_navmap(as_mesh(box_room_with_pillar()))
+    assert abs(scaled.navmap.area_m2 - ref.area_m2) / ref.area_m2 < 0.01
+    assert scaled.meta["scale"] == 0.01
+
+
+@pytest.mark.slow
+def test_scanned_twin_matches_the_original(home, root):
+    from scene_import.scan import scan_bundle
+
+    twin = scan_bundle(home, data_root=root, width=96, height=96, spacing=1.5)
+    assert twin.meta["source"]["kind"] == "scan"
+    assert (home.path / "scan" / "sparse" / "images.txt").is_file()
+    a, b = home.navmap.area_m2, twin.navmap.area_m2
+    assert abs(a - b) / a < 0.10
+    free_xy = home.navmap.cell_to_world(np.argwhere(home.navmap.free))
+    assert twin.navmap.is_free(free_xy).mean() >= 0.90
+
+
+# ---- bad input: one clear error naming the file, nothing half-written ----
+
+
+def assert_nothing_written(root: Path) -> None:
+    folder = scenes_dir(root)
+    leftovers = [p.name for p in folder.iterdir()] if folder.exists() else []
+    assert [n for n in leftovers if n.startswith(".") or n == "bad"] == []
+
+
+@pytest.mark.parametrize(
+    "setup, match",
+    [
+        (lambda d: d / "missing.glb", "not found"),
+        (lambda d: write(d / "mesh.stl", b"solid x\nendsolid x\n"), "unsupported mesh format"),
+        (lambda d: write(d / "empty.obj", b"# nothing\n"), "empty"),
+        (lambda d: write(d / "broken.glb", b"glTF not really"), "broken.glb"),
+        (lambda d: export(wall_only(), d / "wall.ply"), "no floor"),
+        (lambda d: export(tiny_closet(), d / "closet.obj"), "no free space"),
+    ],
+)
+def test_bad_meshes_give_clear_errors(tmp_path, setup, match):
+    path = setup(tmp_path)
+    with pytest.raises(AstarNavError, match=match):
+        import_mesh(path, "bad", data_root=tmp_path)
+    assert_nothing_written(tmp_path)
+
+
+def test_absurd_scale_is_refused(tmp_path):
+    path = export(trimesh.Scene(box_room_with_pillar()), tmp_path / "room.glb")
+    for scale in (0.0, -1.0, 1e6, float("nan")):
+        with pytest.raises(SceneError, match="scale"):
+            import_mesh(path, "bad", scale=scale, data_root=tmp_path)
+    with pytest.raises(SceneError, match="not a building"):
+        import_mesh(path, "bad", scale=1e-3, data_root=tmp_path)
+    assert_nothing_written(tmp_path)
+
+
+def test_bundle_with_missing_or_corrupt_files(tmp_path):
+    bundle = import_mesh_scene(box_room_with_pillar(), "room", tmp_path)
+    (bundle.path / "navmap.npz").write_bytes(b"not a zip")
+    with pytest.raises(SceneError, match="navmap.npz: corrupt"):
+        SceneBundle.load("room", tmp_path)
+    (bundle.path / "navmap.npz").unlink()
+    with pytest.raises(SceneError, match="navmap.npz: missing"):
+        SceneBundle.load("room", tmp_path)
+    bundle = import_mesh_scene(box_room_with_pillar(), "room2", tmp_path)
+    with open(bundle.path / "mesh.glb", "ab") as fh:
+        fh.write(b"x")
+    with pytest.raises(SceneError, match="mesh.glb: corrupt"):
+        SceneBundle.load("room2", tmp_path)
+    (bundle.path / "scene.json").write_text("{")
+    with pytest.raises(SceneError, match="scene.json: corrupt"):
+        SceneBundle.load("room2", tmp_path)
+    with pytest.raises(SceneError, match="unknown scene 'nope'.*room"):
+        SceneBundle.load("nope", tmp_path)
+
+
+def test_colmap_folder_without_poses(tmp_path):
+    from scene_import.scan import fuse_scan
+
+    (tmp_path / "scan" / "sparse").mkdir(parents=True)
+    with pytest.raises(SceneError, match="no COLMAP model"):
+        fuse_scan(tmp_path / "scan", "bad", data_root=tmp_path)
+    import pycolmap
+
+    rec = pycolmap.Reconstruction()
+    rec.add_camera_with_trivial_rig(
+        pycolmap.Camera(model="PINHOLE", width=8, height=8, params=[4, 4, 4, 4], camera_id=1)
+    )
+    rec.write_text(str(tmp_path / "scan" / "sparse"))
+    with pytest.raises(SceneError, match="no posed images"):
+        fuse_scan(tmp_path / "scan", "bad", data_root=tmp_path)
+    assert_nothing_written(tmp_path)
+
+
+def test_cli_build_list_show_and_errors(tmp_path, capsys):
+    from benchmark.cli import main
+
+    root = str(tmp_path)
+    assert main(["scenes", "build", "--family", "pleasant", "--seed", "2", "--data-root", root]) == 0
+    assert "pleasant-2" in capsys.readouterr().out
+    assert main(["scenes", "build", "--family", "pleasant", "--seed", "2", "--data-root", root]) == 2
+    assert "already exists" in capsys.readouterr().err
+    out_png = tmp_path / "top.png"
+    assert main(["scenes", "show", "pleasant-2", "--out", str(out_png), "--data-root", root]) == 0
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["scenes", "list", "--data-root", root]) == 0
+    assert "pleasant-2" in capsys.readouterr().out
+    assert main(["scenes", "import", str(tmp_path / "nope.obj"), "--name", "x", "--data-root", root]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert main(["scenes", "show", "../etc", "--data-root", root]) == 2
+    meta = json.loads((scenes_dir(root) / "pleasant-2" / "scene.json").read_text())
+    assert meta["source"] == {"kind": "procedural", "family": "pleasant", "seed": 2}
+
+
+def write(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def export(scene, path: Path) -> Path:
+    scene.export(path)
+    return path
+
+
+def wall_only() -> trimesh.Scene:
+    """A single vertical wall: nothing faces up, so there is no floor."""
+    m = trimesh.Trimesh([[0, 0, 0], [3, 0, 0], [3, 0, 2.5], [0, 0, 2.5]], [[0, 1, 2], [0, 2, 3]])
+    return trimesh.Scene(m)
+
+
+def tiny_closet() -> trimesh.Scene:
+    """A closed closet only 0.15 m wide inside: a floor, but no room for the agent's disc."""
+    from tests.scene_fixtures import room_parts
+
+    return trimesh.Scene(room_parts(0, 0, 0.35, 2.0, [0.5, 0.5, 0.5, 1.0]))

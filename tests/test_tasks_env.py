@@ -1,0 +1,207 @@
+"""PointNav-v1 with real SAPIEN rendering (CPU, 32x32): A* agent, walls, geometry, goals, vector env, errors."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pyastar2d
+import pytest
+import torch
+from scipy import ndimage
+
+import tasks
+from scene_import import AstarNavError, build_procedural
+from scene_import.sapien_scene import MAX_DEPTH, BundleViewer
+from tasks import MOVE_FORWARD, STOP, TURN_LEFT, Episode, TaskError, make_env, make_episodes, save_episodes
+
+SIZE = 32
+
+
+@pytest.fixture(scope="module")
+def home(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    return root, build_procedural("quantico", 0, data_root=root)
+
+
+@pytest.fixture(scope="module")
+def episodes(home):
+    return make_episodes(home[1], "val", 3, seed=0)
+
+
+@pytest.fixture(scope="module")
+def env(home, episodes):
+    root, bundle = home
+    e = make_env(scene=bundle.name, episodes=episodes, split="val", data_root=root, sensor_width=SIZE,
+                 sensor_height=SIZE)
+    yield e
+    e.close()
+
+
+def one_episode_env(home, ep, **kw):
+    root, bundle = home
+    return make_env(scene=bundle.name, episodes=[ep], split="val", data_root=root, sensor_width=SIZE,
+                    sensor_height=SIZE, **kw)
+
+
+def astar_path(nav, start, goal):
+    """A* on the navmap with a cost that keeps the path off the walls; world xy (K, 2) ending at the goal."""
+    clearance = ndimage.distance_transform_edt(nav.free) * nav.resolution
+    weights = np.where(nav.free, 1.0 + 0.3 / np.maximum(clearance, 0.05), np.inf).astype(np.float32)
+    cells = pyastar2d.astar_path(weights, tuple(nav.world_to_cell(start)), tuple(nav.world_to_cell(goal)),
+                                 allow_diagonal=True)
+    return np.concatenate([nav.cell_to_world(cells), goal[None]])
+
+
+def follow(path, pos, yaw, lookahead=0.4):
+    d = np.linalg.norm(path - pos, axis=1)
+    k = int(np.argmin(d))
+    ahead = np.nonzero(d[k:] > lookahead)[0]
+    target = path[k + ahead[0]] if len(ahead) else path[-1]
+    turn = (math.atan2(target[1] - pos[1], target[0] - pos[0]) - yaw + math.pi) % (2 * math.pi) - math.pi
+    return MOVE_FORWARD if abs(turn) <= math.radians(5) else (TURN_LEFT if turn > 0 else 2)
+
+
+def test_astar_agent_succeeds_with_high_spl(env, home, episodes):
+    nav = home[1].navmap
+    obs, info = env.reset(seed=0)
+    results = []
+    for _ in range(len(episodes)):
+        ep = episodes[int(info["episode_index"][0])]
+        path = astar_path(nav, ep.start_xy, ep.goal_xy)
+        pos, yaw = info["positions"][0].numpy(), float(obs["heading"][0, 0])
+        for _ in range(500):
+            obs, reward, term, trunc, info = env.step(torch.tensor([follow(path, pos, yaw)]))
+            pos, yaw = info["positions"][0].numpy(), float(info["yaw"][0])
+            if info["done_mask"][0]:
+                results.append({k: float(v[0]) for k, v in info["episode"].items()})
+                info["positions"] = info["next_positions"]
+                break
+    assert len(results) == len(episodes)
+    assert all(r["success"] == 1.0 and bool(term[0]) is not None for r in results)
+    assert np.mean([r["spl"] for r in results]) > 0.9
+    for r, ep in zip(results, episodes, strict=True):
+        assert r["geodesic_distance"] == pytest.approx(ep.geodesic_distance, abs=0.05)
+        assert r["distance_to_goal"] < 0.2 and r["path_length"] >= r["geodesic_distance"] - 0.2
+        assert r["spl"] == pytest.approx(r["geodesic_distance"] / max(r["geodesic_distance"], r["path_length"]))
+
+
+def test_forward_into_wall_collides_and_fails(home):
+    _, bundle = home
+    nav = bundle.navmap
+    # a free cell whose +x neighbour 0.15 m away is blocked: facing +x, a forward move cannot slide (dy = 0)
+    free = nav.free
+    blocked_ahead = free[:-3] & ~free[3:]
+    i, j = np.argwhere(blocked_ahead & (ndimage.distance_transform_edt(free)[:-3] > 2))[0]
+    start = nav.cell_to_world(np.array([i, j]))
+    goal = nav.sample_free(np.random.default_rng(0), 1, island=nav.island_at(start))[0]
+    ep = Episode("wall", bundle.name, start, 0.0, goal, 5.0, floor_z=nav.floor_z, scene_sha256=bundle.sha256)
+    e = one_episode_env(home, ep)
+    obs, info = e.reset(seed=0)
+    first_depth = obs["depth"][0, SIZE // 2, SIZE // 2, 0]
+    assert float(first_depth) < 0.5  # the wall is right ahead
+    for step in range(500):
+        obs, reward, term, trunc, info = e.step(torch.tensor([MOVE_FORWARD]))
+        if info["done_mask"][0]:
+            break
+    e.close()
+    assert step == 499 and bool(trunc[0]) and not bool(term[0])
+    m = {k: float(v[0]) for k, v in info["episode"].items()}
+    assert m["success"] == 0.0 and m["spl"] == 0.0 and m["steps"] == 500
+    assert m["collisions"] == 500 and m["path_length"] == pytest.approx(0.0)
+    np.testing.assert_allclose(info["positions"][0].numpy(), start, atol=1e-5)
+    assert float(reward[0]) == pytest.approx(-0.01)
+
+
+def test_pointgoal_heading_and_frames_agree_with_geometry(env, home, episodes):
+    root, bundle = home
+    obs, info = env.reset(seed=0)
+    ep = episodes[0]
+    vec = ep.goal_xy - ep.start_xy
+    assert float(obs["heading"][0, 0]) == pytest.approx(ep.start_yaw, abs=1e-5)
+    rho, phi = obs["pointgoal"][0].tolist()
+    assert rho == pytest.approx(np.linalg.norm(vec), abs=1e-4)
+    want = (math.atan2(vec[1], vec[0]) - ep.start_yaw + math.pi) % (2 * math.pi) - math.pi
+    assert phi == pytest.approx(want, abs=1e-4)
+    # the env's camera sees what a plain SAPIEN camera at the same pose sees
+    frame = BundleViewer(bundle, SIZE, SIZE).view(ep.start_xy, ep.start_yaw)
+    assert obs["rgb"].dtype == torch.uint8 and obs["rgb"].shape == (1, SIZE, SIZE, 3)
+    assert obs["depth"].dtype == torch.float32 and obs["depth"].shape == (1, SIZE, SIZE, 1)
+    assert np.abs(obs["rgb"][0].numpy().astype(int) - frame.rgb.astype(int)).mean() < 2.0
+    np.testing.assert_allclose(obs["depth"][0].numpy(), frame.depth, atol=0.02)
+    depth = obs["depth"][0].numpy()
+    assert 0.05 < depth.min() < depth.max() <= MAX_DEPTH and obs["rgb"].float().std() > 5
+    # a left turn adds 10 deg to the heading and takes 10 deg off the goal bearing
+    obs, _, _, _, info = env.step(torch.tensor([TURN_LEFT]))
+    assert float(obs["heading"][0, 0]) == pytest.approx(ep.start_yaw + math.radians(10), abs=1e-5)
+    assert float(obs["pointgoal"][0, 1]) == pytest.approx(want - math.radians(10), abs=1e-4)
+
+
+def test_waypoints_switch_and_reward(home):
+    _, bundle = home
+    nav = bundle.navmap
+    # a start in open space, a waypoint 0.5 m ahead, the goal further on
+    clear = ndimage.distance_transform_edt(nav.free) * nav.resolution
+    start = nav.cell_to_world(np.argwhere(clear > 1.0)[0])
+    mid, goal = start + [0.5, 0.0], start + [0.9, 0.0]
+
+    class TwoGoals:
+        def goal_sequence(self, start_xy, goal_xy):
+            return np.stack([mid, goal_xy])
+
+    ep = Episode("wp", bundle.name, start, 0.0, goal, 0.9, floor_z=nav.floor_z, scene_sha256=bundle.sha256)
+    e = one_episode_env(home, ep, goal_provider=TwoGoals())
+    assert isinstance(TwoGoals(), tasks.GoalProvider)
+    obs, info = e.reset(seed=0)
+    assert float(obs["pointgoal"][0, 0]) == pytest.approx(0.5, abs=1e-4)
+    _, r1, _, _, info = e.step(torch.tensor([MOVE_FORWARD]))
+    assert float(r1[0]) == pytest.approx(0.25 - 0.01, abs=0.02)
+    obs, r2, term, _, info = e.step(torch.tensor([MOVE_FORWARD]))  # at the waypoint: switch to the goal
+    assert int(info["goal_index"][0]) == 1 and not bool(term[0])
+    assert float(obs["pointgoal"][0, 0]) == pytest.approx(0.4, abs=1e-4)
+    _, _, _, _, info = e.step(torch.tensor([MOVE_FORWARD]))
+    _, r4, term, _, info = e.step(torch.tensor([MOVE_FORWARD]))  # 0.1 m from the goal: success
+    e.close()
+    assert bool(term[0]) and float(info["episode"]["success"][0]) == 1.0
+    assert float(r4[0]) == pytest.approx(0.25 - 0.01 + 10.0, abs=0.02)
+    assert float(info["episode"]["spl"][0]) == pytest.approx(0.9)
+
+
+def test_two_envs_stop_action_auto_reset(home, episodes):
+    root, bundle = home
+    e = make_env(scene=bundle.name, episodes=episodes, split="val", data_root=root, num_envs=2,
+                 sensor_width=SIZE, sensor_height=SIZE, stop_action=True)
+    assert e.num_envs == 2 and e.num_actions == 4
+    obs, info = e.reset(seed=0)
+    assert info["episode_index"].tolist() == [0, 1]
+    obs2, reward, term, trunc, info = e.step(torch.tensor([STOP, TURN_LEFT]))
+    assert term.tolist() == [True, False] and info["done_mask"].tolist() == [True, False]
+    assert info["episode"]["success"][0] == 0.0 and info["episode"]["episode_index"][0] == 0
+    assert info["episode_index"].tolist() == [2, 1]  # env 0 auto-reset to the next episode in order
+    assert float(obs2["pointgoal"][0, 0]) == pytest.approx(np.linalg.norm(episodes[2].goal_xy
+                                                                          - episodes[2].start_xy), abs=1e-4)
+    np.testing.assert_allclose(info["next_positions"][0].numpy(), episodes[2].start_xy, atol=1e-5)
+    with pytest.raises(TaskError, match="action out of range"):
+        e.step(torch.tensor([4, 0]))
+    with pytest.raises(TaskError, match="expected 2 actions"):
+        e.step(torch.tensor([0]))
+    e.close()
+
+
+def test_gym_make_registration_and_bad_input(home, episodes, tmp_path):
+    root, bundle = home
+    path = save_episodes(tmp_path / "val.json.gz", episodes)
+    assert "PointNav-v1" in gym.registry and "PointNavTL-v1" in gym.registry
+    env = gym.make("PointNav-v1", scene=bundle.name, episodes=str(path), data_root=root, obs_mode="rgb+depth",
+                   sensor_width=SIZE, sensor_height=SIZE)
+    obs, _ = env.reset(seed=1)
+    assert set(obs) == {"rgb", "depth", "pointgoal", "heading"}
+    obs, reward, term, trunc, info = env.step(torch.tensor([TURN_LEFT]))
+    assert reward.shape == (1,) and "spl" in info and env.unwrapped.single_action_space.n == 3
+    with pytest.raises(TaskError, match="action out of range"):
+        env.step(torch.tensor([3]))
+    env.close()
+    with pytest.raises(AstarNavError, match="unknown scene 'nowhere'"):
+        make_env(scene="nowhere", data_root=root)
+    other = build_procedural("pleasant", 0, data_root=root)
+    with pytest.raises(TaskError, match="is for scene 'quantico-0'"):
+        make_env(scene=other.name, episodes=path, data_root=root, sensor_width=SIZE, sensor_height=SIZE)
