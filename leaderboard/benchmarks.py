@@ -161,7 +161,11 @@ def prepare_benchmark(
         resolve(bench.episode_saver)(path, episodes)
     n = count_episodes(path)
     if n < bench.n_episodes:
-        raise LeaderboardError(f"{path}: {n} episodes, benchmark {bench.name!r} needs {bench.n_episodes}")
+        raise LeaderboardError(
+            f"{path}: {n} episodes, benchmark {bench.name!r} needs {bench.n_episodes}; write them with "
+            f"`benchmark episodes make --scene {bench.scene} --split {bench.split} -n {bench.n_episodes} "
+            f"--seed {bench.episode_seed}`"
+        )
     sha = sha256_file(path)
     store.register_benchmark(bench.name, bench.scene, str(path), sha, n, bench.protocol())
     return PreparedBenchmark(bench, path, sha, n, None if root is None else Path(root))

@@ -53,9 +53,7 @@ def _table(entries: list[Entry]) -> str:
             if col == "name":
                 text = f'<a href="entries/{_entry_slug(e)}.html">{text}</a>'
             tds.append(f'<td class="{"l" if col in LEFT else ""}">{text}</td>')
-        rows.append(
-            f'<tr class="entry" id="{_entry_slug(e)}" data-name="{html.escape(e.name)}">{"".join(tds)}</tr>'
-        )
+        rows.append(f'<tr class="entry" id="{_entry_slug(e)}" data-name="{html.escape(e.name)}">{"".join(tds)}</tr>')
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n" + "\n".join(rows) + "\n</tbody></table>"
 
 
@@ -91,9 +89,8 @@ def _index(store: Store, entries: list[Entry], benchmarks: list[str]) -> str:
 
 def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None) -> bool:
     """Draw an entry's stored test trajectories on its scene's navmap; False if there is nothing to draw."""
-    trajs = [
-        np.asarray(t["xy"], dtype=np.float64) for t in store.trajectories(e.submission_id) if len(t["xy"]) > 1
-    ]
+    stored = [t for t in store.trajectories(e.submission_id) if len(t["xy"]) > 1]
+    trajs = [np.asarray(t["xy"], dtype=np.float64) for t in stored]
     if not trajs:
         return False
     from scene_import.bundle import SceneBundle
@@ -104,14 +101,16 @@ def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None)
         bundle = SceneBundle.load(get_benchmark(e.benchmark).scene, data_root=root)
     except (SceneError, LeaderboardError):
         return False
-    starts = np.array([t[0] for t in trajs])
-    ends = np.array([t[-1] for t in trajs])
+    points = {"start": np.array([t[0] for t in trajs]), "end": np.array([t[-1] for t in trajs])}
+    goals = [t["goal"] for t in stored if t.get("goal") is not None]
+    if goals:
+        points["goal"] = np.array(goals)
     save_topdown(
         bundle.navmap,
         out,
         title=f"{e.name} on {e.benchmark}: {len(trajs)} test episodes",
         paths=trajs,
-        points={"start": starts, "end": ends},
+        points=points,
     )
     return True
 
@@ -133,8 +132,7 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
         ("submitted", e.created),
     ]
     rows = "".join(
-        f'<tr><th class="l">{html.escape(k)}</th><td class="l">{html.escape(str(v))}</td></tr>'
-        for k, v in facts
+        f'<tr><th class="l">{html.escape(k)}</th><td class="l">{html.escape(str(v))}</td></tr>' for k, v in facts
     )
     metrics = "".join(
         f'<tr><th class="l">{k}</th><td>{est.mean:.3f}</td><td>[{est.low:.3f}, {est.high:.3f}]</td>'
@@ -160,9 +158,7 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
     return _page(f"{e.name} - astar-nav-bench", "\n".join(body))
 
 
-def build_site(
-    store: Store, out: str | Path, benchmark: str | None = None, root: str | Path | None = None
-) -> Path:
+def build_site(store: Store, out: str | Path, benchmark: str | None = None, root: str | Path | None = None) -> Path:
     """Write the static site into ``out`` (replaced atomically); returns the index.html path."""
     out = Path(out).expanduser().resolve()
     entries = leaderboard(store, benchmark)
@@ -187,7 +183,5 @@ def build_site(
                     dest = tmp / "img" / f"{_entry_slug(e)}-{key}{src.suffix}"
                     shutil.copyfile(src, dest)
                     images[key] = f"../img/{dest.name}"
-            (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(
-                _entry_page(store, e, images), encoding="utf-8"
-            )
+            (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(_entry_page(store, e, images), encoding="utf-8")
     return out / "index.html"

@@ -78,7 +78,8 @@ def move(nav: TorchNavMap, pos: torch.Tensor, yaw: torch.Tensor, action: torch.T
     ok = ok.reshape(-1, 3)
     x_first = delta[:, 0].abs() >= delta[:, 1].abs()
     use_x = ok[:, 1] & (x_first | ~ok[:, 2])
-    slide = torch.where(use_x[:, None], cand[:, 1], torch.where(ok[:, 2:3], cand[:, 2], torch.zeros_like(delta)))
+    slide_y = torch.where(ok[:, 2:3], cand[:, 2], torch.zeros_like(delta))
+    slide = torch.where(use_x[:, None], cand[:, 1], slide_y)
     moved = torch.where(ok[:, :1], delta, slide)
     new_pos = torch.where(fwd[:, None], pos + moved, pos)
     return new_pos, new_yaw, fwd & ~ok[:, 0]
@@ -105,7 +106,7 @@ class FieldStack:
         self.goals[env, :k] = torch.as_tensor(goals, dtype=torch.float32, device=self.nav.device)
 
     def distance(self, pos: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
-        """Geodesic distance from each env's position (N, 2) to its goals number ``goal_idx`` ((N,) or (N, M)).
+        """Geodesic distance from each env's position (N, 2) to its goals ``goal_idx`` ((N,) or (N, M)).
 
         Same rule as ``scene_import.DistanceField``: straight line within 1.5 cells of the goal.
         """
@@ -114,7 +115,8 @@ class FieldStack:
         if goal_idx.ndim == 2:
             env, i, j, ok = env[:, None], i[:, None], j[:, None], ok[:, None]
         d = self.fields[env, goal_idx, i, j]
-        euclid = (pos.reshape(pos.shape[0], *([1] * (goal_idx.ndim - 1)), 2) - self.goals[env, goal_idx]).norm(dim=-1)
+        here = pos.reshape(pos.shape[0], *([1] * (goal_idx.ndim - 1)), 2)
+        euclid = (here - self.goals[env, goal_idx]).norm(dim=-1)
         res = self.nav.res
         d = torch.where(d <= 1.5 * res, euclid, d + 0.5 * res)
         return torch.where(ok, d, torch.full_like(d, float("inf")))

@@ -22,7 +22,7 @@ from mani_skill.utils.structs.types import SimConfig
 from scene_import import DistanceField, SceneBundle
 from scene_import.maniskill_scene import BundleSceneBuilder
 from scene_import.render_device import require_render_device
-from scene_import.sapien_scene import CAMERA_FOV_DEG, CAMERA_HEIGHT, MAX_DEPTH
+from scene_import.sapien_scene import CAMERA_FOV_DEG, CAMERA_HEIGHT, MAX_DEPTH, picture_to_frame
 
 from . import metrics
 from .episodes import Episode, default_episodes_path, load_episodes, make_episodes
@@ -88,8 +88,9 @@ class PointNavEnv(BaseEnv):
                          sim_freq=20, control_freq=20)
 
     def _camera(self, uid: str, width: int, height: int) -> CameraConfig:
-        return CameraConfig(uid, pose=sapien.Pose(), width=width, height=height, fov=np.deg2rad(CAMERA_FOV_DEG),
-                            near=0.05, far=MAX_DEPTH + 5.0, mount=self.body, shader_pack="default")
+        return CameraConfig(uid, pose=sapien.Pose(), width=width, height=height,
+                            fov=np.deg2rad(CAMERA_FOV_DEG), near=0.05, far=MAX_DEPTH + 5.0, mount=self.body,
+                            shader_pack="default")
 
     @property
     def _default_sensor_configs(self):
@@ -113,7 +114,8 @@ class PointNavEnv(BaseEnv):
         self._pos = torch.zeros((n, 2), device=self.device)
         self._yaw, self._d0, self._prev_d = zeros(), zeros(), zeros()
         self._path, self._collisions, self._reward = zeros(), zeros(), zeros()
-        self._goal_idx, self._n_goals, self._episode_idx = zeros(torch.long), zeros(torch.long), zeros(torch.long)
+        self._goal_idx, self._n_goals = zeros(torch.long), zeros(torch.long)
+        self._episode_idx = zeros(torch.long)
         self._stopped = zeros(torch.bool)
         self._d_final = zeros()
         self._all_envs = torch.arange(n, device=self.device)
@@ -258,6 +260,21 @@ class PointNavEnv(BaseEnv):
         phi = torch.remainder(torch.atan2(vec[:, 1], vec[:, 0]) - self._yaw + np.pi, 2 * np.pi) - np.pi
         return torch.stack([rho, phi], dim=-1), self._yaw[:, None].clone()
 
+    @staticmethod
+    def _frames_torch(cam, rgb: bool, depth: bool) -> dict:
+        """Batched GPU pictures -> uint8 rgb and metric depth (-z of the Position picture, sky = max)."""
+        pics = cam.get_obs(rgb=rgb, depth=False, position=depth, segmentation=False,
+                           apply_texture_transforms=False)
+        out = {}
+        if rgb:
+            out["rgb"] = (pics["Color"][..., :3].clamp(0, 1) * 255 + 0.5).to(torch.uint8)
+        if depth:
+            pos = pics["Position"]
+            sky = pos[..., 3:4] >= 1.0  # nothing hit
+            d = torch.where(sky, torch.full_like(pos[..., 2:3], MAX_DEPTH), -pos[..., 2:3])
+            out["depth"] = d.clamp(0.0, MAX_DEPTH).float()
+        return out
+
     def get_obs(self, info: dict | None = None, unflattened: bool = False) -> dict:
         """``rgb`` uint8 (N,H,W,3), ``depth`` float32 m (N,H,W,1), ``pointgoal`` (N,2), ``heading`` (N,1)."""
         if self._obs_mode == "none":
@@ -269,14 +286,15 @@ class PointNavEnv(BaseEnv):
             self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
             cam = self._sensors["rgbd"]
             cam.capture()
-            pics = cam.get_obs(rgb=visual.rgb, depth=False, position=visual.depth, segmentation=False,
-                               apply_texture_transforms=False)
-            if visual.rgb:
-                obs["rgb"] = (pics["Color"][..., :3].clamp(0, 1) * 255 + 0.5).to(torch.uint8)
-            if visual.depth:
-                pos = pics["Position"]
-                depth = torch.where(pos[..., 3:4] >= 1.0, torch.full_like(pos[..., 2:3], MAX_DEPTH), -pos[..., 2:3])
-                obs["depth"] = depth.clamp(0.0, MAX_DEPTH).float()
+            if self.gpu_sim_enabled or self.backend.render_backend == "sapien_cuda":
+                obs.update(self._frames_torch(cam, visual.rgb, visual.depth))
+            else:  # CPU renderer: numpy pictures, converted exactly as scene_import's BundleViewer does
+                raw = cam.camera._render_cameras[0]
+                frame = picture_to_frame(raw.get_picture("Color"), raw.get_picture("Position"), MAX_DEPTH)
+                if visual.rgb:
+                    obs["rgb"] = torch.from_numpy(frame.rgb)[None]
+                if visual.depth:
+                    obs["depth"] = torch.from_numpy(frame.depth)[None]
         obs["pointgoal"] = pointgoal
         obs["heading"] = heading
         return obs
@@ -284,9 +302,9 @@ class PointNavEnv(BaseEnv):
 
 @register_env("PointNavTL-v1", max_episode_steps=MAX_EPISODE_STEPS)
 class PointNavTLEnv(PointNavEnv):
-    """Transfer learning: train in ``scene`` (a quantico home), evaluate in ``transfer_scene`` (a pleasant home).
+    """Transfer: train in ``scene`` (a quantico home), test in ``transfer_scene`` (a pleasant home).
 
-    ``phase="train"`` plays the train scene, ``phase="transfer"`` the transfer scene; ``scene_pair`` names both.
+    ``phase="train"`` plays the train scene, ``phase="transfer"`` the transfer scene; ``scene_pair`` has both.
     """
 
     def __init__(self, *args, scene: str = "quantico-0", transfer_scene: str = "pleasant-0",

@@ -15,7 +15,8 @@ from .errors import TaskError
 from .goals import GoalProvider
 from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, PointNavTLEnv, resolve_episodes
 
-METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions", "geodesic_distance")
+METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions",
+               "geodesic_distance")
 ENV_IDS = {"PointNav-v1": PointNavEnv, "PointNavTL-v1": PointNavTLEnv}
 
 
@@ -69,7 +70,9 @@ class PointNavVecEnv:
         if a.numel() != self.num_envs:
             raise TaskError(f"expected {self.num_envs} actions, got {a.numel()}")
         if bool(((a < 0) | (a >= self.num_actions)).any()):
-            raise TaskError(f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1}")
+            raise TaskError(
+                f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1}"
+            )
         return a
 
     def step(self, actions) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
@@ -101,8 +104,9 @@ class PointNavVecEnv:
             info_l.append(info)
         info = _cat(info_l)
         done = info["done"]
-        out_info = {"positions": info["positions"], "yaw": info["yaw"], "next_positions": info["next_positions"],
-                    "episode_index": info["next_episode_index"], "done_mask": done, "goal_index": info["goal_index"]}
+        out_info = {"positions": info["positions"], "yaw": info["yaw"],
+                    "next_positions": info["next_positions"], "episode_index": info["next_episode_index"],
+                    "done_mask": done, "goal_index": info["goal_index"]}
         if bool(done.any()):
             out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, "steps", "episode_index")}
         return _cat(obs_l), torch.cat(rew_l).float(), torch.cat(term_l), torch.cat(trunc_l), out_info

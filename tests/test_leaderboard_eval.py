@@ -1,7 +1,7 @@
 """Submission and held-out evaluation end to end on the real PointNav env (SAPIEN rendering, 32x32).
 
 The child process builds ``tasks.make_env`` and the agent from the registry. Failure handling uses
-test-only agent kinds defined here (importable in the spawned child as ``test_leaderboard_eval``).
+test-only agent kinds defined here (importable in the spawned child by this module's name).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from leaderboard import (
     register_kind,
     submit,
 )
+from leaderboard.evaluate import check_action
 from scene_import import DistanceField
 
 BENCH = BenchmarkDef("eval-test-v1", "quantico-0", "quantico", 0, n_episodes=2, episode_seed=7)
@@ -49,9 +50,7 @@ class FieldAgent:
             self.field, self.goal = DistanceField(self.nav, goal), goal
         angles = yaw + np.deg2rad(np.arange(-180, 180, 10))
         ahead = self.field(pos + 0.25 * np.stack([np.cos(angles), np.sin(angles)], axis=1))
-        err = (angles[int(np.argmin(np.nan_to_num(ahead, posinf=1e9)))] - yaw + math.pi) % (
-            2 * math.pi
-        ) - math.pi
+        err = (angles[int(np.argmin(np.nan_to_num(ahead, posinf=1e9)))] - yaw + math.pi) % (2 * math.pi) - math.pi
         return torch.tensor([0 if abs(err) < math.radians(5) else (1 if err > 0 else 2)])
 
     def reset(self, done_mask) -> None:
@@ -115,7 +114,7 @@ def hanging_agent(env, manifest, ctx):
 def root(tmp_path_factory):
     register_benchmark_def(BENCH)
     for kind in ("field", "crashing", "nan", "hanging"):
-        register_kind(f"test-{kind}", f"test_leaderboard_eval:{kind}_agent")
+        register_kind(f"test-{kind}", f"{__name__}:{kind}_agent")
     return tmp_path_factory.mktemp("lbdata")
 
 
@@ -150,7 +149,7 @@ def test_submission_is_ranked_and_resubmission_is_recognised(root):
     ("kind", "reason", "detail"),
     [
         ("test-crashing", "agent raised in act", "agent exploded on purpose"),
-        ("test-nan", "NaN action", "NaN"),
+        pytest.param("test-nan", "NaN action", "NaN", marks=pytest.mark.slow),
     ],
 )
 def test_faulty_agent_yields_failure_record_and_board_is_untouched(root, kind, reason, detail):
@@ -159,12 +158,11 @@ def test_faulty_agent_yields_failure_record_and_board_is_untouched(root, kind, r
     out = submit(baseline(root, kind), f"bad-{kind}", BENCH.name, root, limits=LIMITS)
     assert out.status == "failed" and out.result.reason == reason and detail in out.result.detail
     fail = [f for f in store.failures() if f["id"] == out.failure_id][0]
-    assert (
-        fail["reason"] == reason and fail["name"] == f"bad-{kind}" and fail["manifest"]["agent_kind"] == kind
-    )
+    assert fail["reason"] == reason and fail["name"] == f"bad-{kind}" and fail["manifest"]["agent_kind"] == kind
     assert [s["id"] for s in store.submissions()] == before
 
 
+@pytest.mark.slow
 def test_agent_past_its_time_limit_is_killed(root):
     limits = EvalLimits(episode_s=3, total_s=400, startup_s=300, progress=False)
     t0 = time.monotonic()
@@ -201,16 +199,48 @@ def test_bad_input_is_refused_without_rows(root, tmp_path):
         episodes.write_bytes(original)
     assert (len(store.submissions()), len(store.failures())) == (n_sub, n_fail)
     # the CLI prints the same clear errors and exits 2
-    assert (
-        cli_main(["submit", str(evil), "--name", "evil", "--benchmark", BENCH.name, "--data-root", str(root)])
-        == 2
+    assert cli_main(["submit", str(evil), "--name", "evil", "--benchmark", BENCH.name, "--data-root", str(root)]) == 2
+
+
+@pytest.mark.slow
+def test_checkpoint_for_another_observation_size_is_refused(root, tmp_path):
+    from agents.perception import TwinVAE, make_config, save_checkpoint
+
+    run = tmp_path / "run"
+    run.mkdir()
+    save_checkpoint(run / "vae.safetensors", TwinVAE(make_config("cpu")))  # a 64 px encoder
+    torch.save({"actor_state_dict": {"w": torch.zeros(1)}}, run / "model.pt")
+    Manifest(agent_kind="policy", vae="vae.safetensors", checkpoint="model.pt", sensor_width=32, sensor_height=32).save(
+        run / "manifest.json"
     )
+    store = Store.open(root)
+    counts = (len(store.submissions()), len(store.failures()))
+    with pytest.raises(SubmissionRefused, match="another observation size"):
+        submit(run, "wrong-size", BENCH.name, root, limits=LIMITS)
+    assert (len(store.submissions()), len(store.failures())) == counts
 
 
-def test_cli_leaderboard_table_and_site(root, tmp_path, capsys):
+def test_invalid_actions_are_named():
+    ok = check_action(torch.tensor([2.0]), 1, 3)
+    assert ok.dtype == torch.long and ok.tolist() == [2]
+    cases = [
+        (torch.tensor([float("nan")]), "NaN action"),
+        (torch.tensor([3]), "valid actions are 0..2"),
+        (torch.tensor([0.5]), "non-integer"),
+        (torch.tensor([0, 1]), "shape"),
+        ([0], "expected a torch tensor"),
+        (torch.tensor([True]), "dtype"),
+    ]
+    for action, msg in cases:
+        with pytest.raises(Exception, match=msg):
+            check_action(action, 1, 3)
+
+
+def test_cli_leaderboard_table_and_site(root, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
     assert cli_main(["leaderboard", "--data-root", str(root), "--benchmark", BENCH.name, "--failures"]) == 0
     out = capsys.readouterr().out
-    assert "field-oracle" in out and "SPL" in out and "agent raised in act" in out
+    assert "field-oracle" in out and "SPL" in out and "agent raised in act" in out and "± " in out
     assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(tmp_path / "site")]) == 0
     index = (tmp_path / "site" / "index.html").read_text()
     assert 'data-name="field-oracle"' in index

@@ -16,6 +16,7 @@ from agents.policy.distribution import CategoricalDistribution
 from agents.policy.errors import CheckpointMismatch, TrainingDiverged
 from agents.policy.runner import NavRunner, latest_checkpoint
 
+
 @pytest.fixture(autouse=True)
 def one_torch_thread():
     """The 2-core machine is shared: one torch thread avoids spin-waiting against the other jobs."""
@@ -161,3 +162,74 @@ def test_nan_stops_and_keeps_last_good_checkpoint(tmp_path):
     assert err.value.iteration == 7
     assert latest_checkpoint(tmp_path / "checkpoints").name == "model_5.pt"
     assert err.value.last_checkpoint.endswith("model_5.pt")
+
+
+# -- real rendering: tasks env + curriculum + a (randomly initialised) twin VAE encoder ------------------------------
+
+@pytest.fixture(scope="module")
+def home(tmp_path_factory):
+    from scene_import import build_procedural
+    from scene_import.render_device import require_render_device
+    from tasks import make_episodes, save_episodes
+
+    require_render_device()
+    root = tmp_path_factory.mktemp("policy_home")
+    bundle = build_procedural("quantico", 0, data_root=root)
+    train = save_episodes(root / "train.json.gz", make_episodes(bundle, "train", 6, seed=0))
+    return root, bundle, train
+
+
+def rendered_vec(home, scale: float = 1e-4):
+    from agents.perception import TwinEncoder, TwinVAE, make_config
+    from agents.policy import NavVecEnv
+    from curricula import make_curriculum
+    from tasks import make_env
+
+    root, bundle, train = home
+    curriculum = make_curriculum("swp10", bundle.navmap, scale=scale)  # scale 1e-4: next stage after 1 episode
+    env = make_env(scene=bundle.name, episodes=train, split="train", num_envs=2, sensor_width=32,
+                   sensor_height=32, goal_provider=curriculum, data_root=root, seed=0)
+    encoder = TwinEncoder(TwinVAE(make_config("cpu")))
+    return NavVecEnv(env, encoder, curriculum, env.max_episode_steps), curriculum
+
+
+def test_vecenv_renders_encodes_and_drives_curriculum(home, tmp_path):
+    from agents.baselines import OracleAgent
+    from agents.evaluate import with_pose
+
+    vec, curriculum = rendered_vec(home)
+    obs = vec.get_observations()["policy"]
+    nz = vec.encoder.nz
+    assert obs.shape == (2, 2 * nz + 3) and torch.isfinite(obs).all()
+    oracle = OracleAgent(vec.env.navmap)
+    raw_first = None
+    logs, latents = [], [obs[:, :nz].clone()]
+    for _ in range(400):
+        raw_obs = {"pointgoal": vec.get_observations()["policy"][:, 2 * nz:2 * nz + 2]}
+        raw_first = raw_obs if raw_first is None else raw_first
+        actions = oracle.act(with_pose(raw_obs, vec.last_info)).float()[:, None]
+        td, reward, dones, extras = vec.step(actions)
+        latents.append(td["policy"][:, :nz].clone())
+        oracle.reset(dones.bool())
+        assert extras["time_outs"].shape == (2,) and reward.shape == (2,)
+        if "log" in extras:
+            logs.append(extras["log"])
+        if vec.total_episodes >= 2:
+            break
+    assert vec.total_episodes >= 2 and curriculum.stage_info()["episodes"] == vec.total_episodes
+    assert torch.stack(latents).std(dim=0).mean() > 0.01  # frames change as the agent moves: real rendering
+    assert {"Episode/success", "Episode/spl", "Curriculum/stage"} <= set(logs[0])
+    assert sum(float(log["Episode/success"].sum()) for log in logs) >= 1  # the oracle reaches its goals
+    assert curriculum.stage_info()["stage"] >= 1
+
+    # curriculum state and counters travel in the runner's checkpoints
+    runner = quiet_runner(vec, tmp_path)
+    runner.save(str(tmp_path / "model_3.pt"))
+    vec2, curriculum2 = rendered_vec(home)
+    resumed = quiet_runner(vec2, tmp_path)
+    resumed.load(tmp_path / "checkpoints" / "model_3.pt")
+    assert resumed.current_learning_iteration == 1
+    assert curriculum2.state_dict() == curriculum.state_dict()
+    assert vec2.total_episodes == vec.total_episodes and len(vec2.history) == len(vec.history)
+    vec.close()
+    vec2.close()

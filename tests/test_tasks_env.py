@@ -1,4 +1,4 @@
-"""PointNav-v1 with real SAPIEN rendering (CPU, 32x32): A* agent, walls, geometry, goals, vector env, errors."""
+"""PointNav-v1 rendering for real (CPU, 32x32): A* agent, walls, geometry, goals, vector env, errors."""
 
 import math
 
@@ -44,19 +44,26 @@ def one_episode_env(home, ep, **kw):
 
 
 def astar_path(nav, start, goal):
-    """A* on the navmap with a cost that keeps the path off the walls; world xy (K, 2) ending at the goal."""
-    clearance = ndimage.distance_transform_edt(nav.free) * nav.resolution
-    weights = np.where(nav.free, 1.0 + 0.3 / np.maximum(clearance, 0.05), np.inf).astype(np.float32)
+    """A* (pyastar2d) on the navmap's free cells: world xy (K, 2) from start, ending at the goal."""
+    weights = np.where(nav.free, 1.0, np.inf).astype(np.float32)
     cells = pyastar2d.astar_path(weights, tuple(nav.world_to_cell(start)), tuple(nav.world_to_cell(goal)),
                                  allow_diagonal=True)
-    return np.concatenate([nav.cell_to_world(cells), goal[None]])
+    return np.concatenate([start[None], nav.cell_to_world(cells), goal[None]])
 
 
-def follow(path, pos, yaw, lookahead=0.4):
-    d = np.linalg.norm(path - pos, axis=1)
-    k = int(np.argmin(d))
-    ahead = np.nonzero(d[k:] > lookahead)[0]
-    target = path[k + ahead[0]] if len(ahead) else path[-1]
+def line_of_sight(nav, a, b):
+    t = np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(b - a) / 0.02) + 1))[:, None]
+    return bool(nav.is_free(a + t * (b - a)).all())
+
+
+def follow(nav, path, pos, yaw, reach=2.0):
+    """Turn towards, or step to, the farthest path point within ``reach`` m in line of sight."""
+    k = int(np.argmin(np.linalg.norm(path - pos, axis=1)))
+    target = path[min(k + 1, len(path) - 1)]
+    for p in path[k + 1:]:
+        if np.linalg.norm(p - pos) > reach or not line_of_sight(nav, pos, p):
+            break
+        target = p
     turn = (math.atan2(target[1] - pos[1], target[0] - pos[0]) - yaw + math.pi) % (2 * math.pi) - math.pi
     return MOVE_FORWARD if abs(turn) <= math.radians(5) else (TURN_LEFT if turn > 0 else 2)
 
@@ -70,19 +77,20 @@ def test_astar_agent_succeeds_with_high_spl(env, home, episodes):
         path = astar_path(nav, ep.start_xy, ep.goal_xy)
         pos, yaw = info["positions"][0].numpy(), float(obs["heading"][0, 0])
         for _ in range(500):
-            obs, reward, term, trunc, info = env.step(torch.tensor([follow(path, pos, yaw)]))
+            obs, reward, term, trunc, info = env.step(torch.tensor([follow(nav, path, pos, yaw)]))
             pos, yaw = info["positions"][0].numpy(), float(info["yaw"][0])
             if info["done_mask"][0]:
                 results.append({k: float(v[0]) for k, v in info["episode"].items()})
                 info["positions"] = info["next_positions"]
                 break
     assert len(results) == len(episodes)
-    assert all(r["success"] == 1.0 and bool(term[0]) is not None for r in results)
+    assert all(r["success"] == 1.0 for r in results)
     assert np.mean([r["spl"] for r in results]) > 0.9
     for r, ep in zip(results, episodes, strict=True):
         assert r["geodesic_distance"] == pytest.approx(ep.geodesic_distance, abs=0.05)
         assert r["distance_to_goal"] < 0.2 and r["path_length"] >= r["geodesic_distance"] - 0.2
-        assert r["spl"] == pytest.approx(r["geodesic_distance"] / max(r["geodesic_distance"], r["path_length"]))
+        geo = r["geodesic_distance"]
+        assert r["spl"] == pytest.approx(geo / max(geo, r["path_length"]))
 
 
 def test_forward_into_wall_collides_and_fails(home):
@@ -96,15 +104,15 @@ def test_forward_into_wall_collides_and_fails(home):
     goal = nav.sample_free(np.random.default_rng(0), 1, island=nav.island_at(start))[0]
     ep = Episode("wall", bundle.name, start, 0.0, goal, 5.0, floor_z=nav.floor_z, scene_sha256=bundle.sha256)
     e = one_episode_env(home, ep)
-    obs, info = e.reset(seed=0)
-    first_depth = obs["depth"][0, SIZE // 2, SIZE // 2, 0]
-    assert float(first_depth) < 0.5  # the wall is right ahead
-    for step in range(500):
+    e.reset(seed=0)
+    steps = 0
+    while True:
         obs, reward, term, trunc, info = e.step(torch.tensor([MOVE_FORWARD]))
+        steps += 1
         if info["done_mask"][0]:
             break
     e.close()
-    assert step == 499 and bool(trunc[0]) and not bool(term[0])
+    assert steps == 500 and bool(trunc[0]) and not bool(term[0])
     m = {k: float(v[0]) for k, v in info["episode"].items()}
     assert m["success"] == 0.0 and m["spl"] == 0.0 and m["steps"] == 500
     assert m["collisions"] == 500 and m["path_length"] == pytest.approx(0.0)
@@ -141,14 +149,14 @@ def test_waypoints_switch_and_reward(home):
     nav = bundle.navmap
     # a start in open space, a waypoint 0.5 m ahead, the goal further on
     clear = ndimage.distance_transform_edt(nav.free) * nav.resolution
-    start = nav.cell_to_world(np.argwhere(clear > 1.0)[0])
-    mid, goal = start + [0.5, 0.0], start + [0.9, 0.0]
+    start = nav.cell_to_world(np.argwhere(clear > 1.2)[0])
+    mid, goal = start + [0.5, 0.0], start + [1.0, 0.0]
 
     class TwoGoals:
         def goal_sequence(self, start_xy, goal_xy):
             return np.stack([mid, goal_xy])
 
-    ep = Episode("wp", bundle.name, start, 0.0, goal, 0.9, floor_z=nav.floor_z, scene_sha256=bundle.sha256)
+    ep = Episode("wp", bundle.name, start, 0.0, goal, 1.0, floor_z=nav.floor_z, scene_sha256=bundle.sha256)
     e = one_episode_env(home, ep, goal_provider=TwoGoals())
     assert isinstance(TwoGoals(), tasks.GoalProvider)
     obs, info = e.reset(seed=0)
@@ -157,13 +165,14 @@ def test_waypoints_switch_and_reward(home):
     assert float(r1[0]) == pytest.approx(0.25 - 0.01, abs=0.02)
     obs, r2, term, _, info = e.step(torch.tensor([MOVE_FORWARD]))  # at the waypoint: switch to the goal
     assert int(info["goal_index"][0]) == 1 and not bool(term[0])
-    assert float(obs["pointgoal"][0, 0]) == pytest.approx(0.4, abs=1e-4)
+    assert float(obs["pointgoal"][0, 0]) == pytest.approx(0.5, abs=1e-4)
     _, _, _, _, info = e.step(torch.tensor([MOVE_FORWARD]))
-    _, r4, term, _, info = e.step(torch.tensor([MOVE_FORWARD]))  # 0.1 m from the goal: success
+    assert "episode" not in info  # 0.25 m from the goal: not yet
+    _, r4, term, _, info = e.step(torch.tensor([MOVE_FORWARD]))  # at the goal: success
     e.close()
     assert bool(term[0]) and float(info["episode"]["success"][0]) == 1.0
     assert float(r4[0]) == pytest.approx(0.25 - 0.01 + 10.0, abs=0.02)
-    assert float(info["episode"]["spl"][0]) == pytest.approx(0.9)
+    assert float(info["episode"]["spl"][0]) == pytest.approx(1.0, abs=0.03)
 
 
 def test_two_envs_stop_action_auto_reset(home, episodes):

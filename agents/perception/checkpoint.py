@@ -22,7 +22,7 @@ CHECKPOINT_FORMAT = "astarnav-twin-vae/1"
 
 def vae_path(bundle: SceneBundle, preset: str = "cpu", nz: int | None = None) -> Path:
     """Where ``benchmark vae train`` writes a scene's checkpoint (a non-default Nz adds a suffix)."""
-    default_nz = PRESETS.get(preset, {}).get("nz")
+    default_nz = PRESETS.get(preset, PRESETS["cpu"])["nz"]
     suffix = f"-nz{nz}" if nz is not None and nz != default_nz else ""
     return bundle.path / "vae" / f"{preset}{suffix}.safetensors"
 

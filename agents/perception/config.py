@@ -20,7 +20,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "use_mu": False,
         "batch_size": 64,
         "lr": 5e-4,
-        "kl_weight": 1.0,
+        "kl_weight": 0.05 * (192 / 64) ** 2,  # the cpu preset's per-pixel balance of L2 and KL
         "logvar_min": -10.0,
         "logvar_max": 4.0,
         "iterations": 50_000,
@@ -34,16 +34,19 @@ PRESETS: dict[str, dict[str, Any]] = {
         "nz": 128,
         "use_mu": False,
         "batch_size": 64,
-        "lr": 1e-3,
-        "kl_weight": 1.0,
+        "lr": 2e-3,
+        "kl_weight": 0.05,
         "logvar_min": -10.0,
         "logvar_max": 4.0,
         "iterations": 600,
-        "checkpoint_every": 100,
+        "checkpoint_every": 200,
         "points": 640,
     },
 }
 
+# Loss per image = summed L2 over pixels + kl_weight * KL. With kl_weight 1 the KL term wins on these scenes
+# (plain walls: a blurry mean view is cheap) and the latents collapse to a few nats; a smaller weight keeps
+# them informative. It scales with the pixel count so that the balance per pixel stays the same.
 ARCH_KEYS = ("width", "channels", "nz")
 
 
@@ -115,11 +118,14 @@ class VAEConfig:
         return all(getattr(self, k) == getattr(other, k) for k in ARCH_KEYS)
 
 
-def make_config(preset: str = "cpu", **overrides: Any) -> VAEConfig:
-    """The config of a named preset, with ``overrides`` (e.g. ``nz=256``, ``use_mu=True``, ``iterations``)."""
-    if preset not in PRESETS:
-        raise PerceptionError(f"unknown VAE preset {preset!r} (known: {', '.join(PRESETS)})")
-    values = {"preset": preset, **PRESETS[preset]}
+def make_config(name: str = "cpu", **overrides: Any) -> VAEConfig:
+    """The config of preset ``name`` with ``overrides`` (e.g. ``nz=256``, ``use_mu=True``, ``iterations``).
+
+    ``None`` overrides are ignored; overriding ``preset`` names a variant (its checkpoints say so).
+    """
+    if name not in PRESETS:
+        raise PerceptionError(f"unknown VAE preset {name!r} (known: {', '.join(PRESETS)})")
+    values = {"preset": name, **PRESETS[name]}
     unknown = set(overrides) - {f.name for f in fields(VAEConfig)}
     if unknown:
         raise PerceptionError(f"unknown VAE config keys {sorted(unknown)}")

@@ -55,7 +55,7 @@ class ViewSet:
         return self.subset(~held), self.subset(held)
 
 
-def shard_points(seed: int, k: int, n: int, bundle: SceneBundle) -> np.ndarray:
+def points_of_shard(seed: int, k: int, n: int, bundle: SceneBundle) -> np.ndarray:
     """The ``n`` world xy points of shard ``k`` (on the largest island)."""
     rng = np.random.default_rng([seed, k])
     return bundle.navmap.sample_free(rng, n, island=bundle.navmap.largest_island)
@@ -108,14 +108,14 @@ def check_manifest(manifest: dict, bundle: SceneBundle, width: int, folder: Path
 
 
 def collect(bundle: SceneBundle, width: int, points: int, seed: int = 0, overwrite: bool = False,
-            progress: bool = True) -> Path:
+            progress: bool = True, shard_points: int = SHARD_POINTS) -> Path:
     """Render (or resume) a dataset of ``points`` x 36 views; returns its folder.
 
     Complete shards already on disk (same scene, resolution, seed, hash) are kept; each new shard is
     written atomically and the manifest updated after it, so an interrupted run loses at most one shard.
     """
-    if points < 1:
-        raise DatasetError(f"points must be >= 1, not {points}")
+    if points < 1 or shard_points < 1:
+        raise DatasetError(f"points and shard_points must be >= 1, not {points} and {shard_points}")
     folder = dataset_dir(bundle, width)
     manifest = None if overwrite else read_manifest(folder)
     if manifest is not None:
@@ -123,20 +123,21 @@ def collect(bundle: SceneBundle, width: int, points: int, seed: int = 0, overwri
         if manifest.get("seed") != seed:
             raise DatasetError(f"{folder / 'manifest.json'}: collected with seed {manifest.get('seed')}, "
                                f"not {seed}; pass --overwrite to start again")
-    old_shards = {} if manifest is None else manifest.get("shards", {})
+    same_split = manifest is not None and manifest.get("shard_points") == shard_points
+    old_shards = manifest.get("shards", {}) if same_split else {}
     if overwrite and folder.exists():
         for f in folder.glob("shard_*.npz"):
             f.unlink()
     manifest = {
         "format_version": FORMAT_VERSION, "scene": bundle.name, "scene_sha256": bundle.sha256,
-        "width": width, "height": width, "seed": seed, "points": points, "shard_points": SHARD_POINTS,
+        "width": width, "height": width, "seed": seed, "points": points, "shard_points": shard_points,
         "views_per_point": VIEWS_PER_POINT, "yaw_step_deg": YAW_STEP_DEG, "camera_height": CAMERA_HEIGHT,
         "max_depth": MAX_DEPTH, "depth_unit": "mm", "shards": {},
     }
-    n_shards = -(-points // SHARD_POINTS)
+    n_shards = -(-points // shard_points)
     todo = []
     for k in range(n_shards):
-        name, count = f"shard_{k:05d}.npz", min(SHARD_POINTS, points - k * SHARD_POINTS)
+        name, count = f"shard_{k:05d}.npz", min(shard_points, points - k * shard_points)
         old = old_shards.get(name)
         if old and old.get("points") == count and (folder / name).is_file() and \
                 sha256_file(folder / name) == old.get("sha256"):
@@ -153,7 +154,7 @@ def collect(bundle: SceneBundle, width: int, points: int, seed: int = 0, overwri
     with tqdm(total=points, initial=kept, unit="pt", desc=f"views {bundle.name} {width}px",
               disable=not progress) as bar:
         for k, name, count in todo:
-            arrays = render_points(viewer, shard_points(seed, k, count, bundle), k * SHARD_POINTS, bar)
+            arrays = render_points(viewer, points_of_shard(seed, k, count, bundle), k * shard_points, bar)
             buf = io.BytesIO()
             np.savez_compressed(buf, **arrays)
             data = buf.getvalue()

@@ -62,8 +62,9 @@ class TwinEncoder:
         x_rgb, x_depth = rgb_to_input(rgb), depth_to_input(depth)
         w = self.config.width
         if x_rgb.shape[-2:] != (w, w):  # the paper resizes its 256 px frames to 192 px the same way
-            x_rgb = F.interpolate(x_rgb, size=(w, w), mode="bilinear", antialias=True)
-            x_depth = F.interpolate(x_depth, size=(w, w), mode="bilinear", antialias=True)
+            mode = "area" if x_rgb.shape[-1] > w else "bilinear"
+            x_rgb = F.interpolate(x_rgb, size=(w, w), mode=mode)
+            x_depth = F.interpolate(x_depth, size=(w, w), mode=mode)
         return x_rgb, x_depth
 
     @torch.inference_mode()

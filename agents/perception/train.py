@@ -124,7 +124,7 @@ def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None,
         for it in bar:
             x_rgb, x_depth = train.batch(torch.randint(len(train), (cfg.batch_size,), generator=gen))
             loss, parts = twin_loss(model, x_rgb, x_depth, cfg.kl_weight)
-            value = float(loss)
+            value = loss.item()
             if not math.isfinite(value):
                 raise TrainingError(f"loss became {value} at iteration {it} (lr {cfg.lr}); training stopped, "
                                     f"the last checkpoint {out} (if any) is intact")

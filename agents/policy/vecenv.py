@@ -56,7 +56,7 @@ class NavVecEnv(VecEnv):
         self.success_ema: float | None = None
         self.spl_ema: float | None = None
         self.history: list[dict[str, float]] = []
-        obs, _ = env.reset(seed=seed)
+        obs, self.last_info = env.reset(seed=seed)
         self._obs = self.encode(obs)
 
     # -- observations ---------------------------------------------------------------------------------------------
@@ -71,6 +71,7 @@ class NavVecEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         act = actions.reshape(self.num_envs, -1)[:, 0].round().long().clamp(0, self.num_categories - 1)
         obs, reward, terminated, truncated, info = self.env.step(act)
+        self.last_info = info
         self._obs = self.encode(obs)
         terminated, truncated = terminated.bool().cpu(), truncated.bool().cpu()
         dones = terminated | truncated

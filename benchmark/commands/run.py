@@ -1,0 +1,34 @@
+"""``benchmark run``: the main job (train with a curriculum, evaluate greedily, write a run folder)."""
+
+from __future__ import annotations
+
+import argparse
+
+from benchmark.presets import PRESETS
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser("run", parents=[common], help="train PPO-LSTM with a curriculum and evaluate it",
+                       description="Build or reuse the scene, episodes and VAE; train; evaluate on test episodes.")
+    p.add_argument("--task", default="pointnav", help="pointnav (default) or pointnav_tl (fine-tune on the "
+                   "transfer scene from --init)")
+    p.add_argument("--curriculum", default="swp10", help="pointnav, wpN, swpN, fwp or adaptive (default swp10)")
+    p.add_argument("--preset", default="cpu", choices=sorted(PRESETS), help="experiment size (default cpu)")
+    p.add_argument("--budget", type=int, default=None, metavar="STEPS", help="env steps (default: the preset's)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scene", default=None, help="scene name (default quantico-0, pleasant-0 for pointnav_tl)")
+    p.add_argument("--name", default=None, help="run folder name under <data_root>/runs/")
+    p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
+    p.add_argument("--resume", default=None, metavar="RUN", help="continue an existing run folder")
+    p.set_defaults(func=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from benchmark.run import execute
+
+    metrics = execute(args)
+    test = metrics["test"]
+    secs = metrics["seconds"]["total"]
+    print(f"test SPL {test.get('spl', 0.0):.3f}  success {test.get('success', 0.0):.3f}  "
+          f"({int(test['episodes'])} episodes, {secs / 60:.1f} min)  run: {metrics['run_dir']}")
+    return 0

@@ -1,0 +1,71 @@
+"""Experiment presets for ``benchmark run`` (plain dicts).
+
+``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 45 minutes
+on a 2-core machine at 64x64. ``paper``: the paper's sizes (192 px VAE, ~80k-episode curricula).
+The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from scene_import.errors import AstarNavError
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "smoke": {
+        "sensor": 32,
+        "vae_preset": "cpu",
+        "vae_overrides": {"iterations": 40, "points": 16, "checkpoint_every": 40},
+        "vae_name": "smoke",
+        "train_episodes": 64,
+        "test_episodes": 2,
+        "num_envs": 4,
+        "eval_envs": 2,
+        "num_steps_per_env": 32,
+        "budget": 2048,
+        "save_interval": 4,
+        "curriculum_scale": 0.002,
+        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2},
+        "torch_threads": 1,
+    },
+    "cpu": {
+        "sensor": 64,
+        "vae_preset": "cpu",
+        "vae_overrides": {},
+        "vae_name": "cpu",
+        "train_episodes": 2000,
+        "test_episodes": 50,
+        "num_envs": 8,
+        "eval_envs": 5,
+        "num_steps_per_env": 64,
+        "budget": 200_000,
+        "save_interval": 20,
+        "curriculum_scale": 0.02,
+        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4},
+        "torch_threads": 1,
+    },
+    "paper": {
+        "sensor": 192,
+        "vae_preset": "paper",
+        "vae_overrides": {},
+        "vae_name": "paper",
+        "train_episodes": 10_000,
+        "test_episodes": 200,
+        "num_envs": 16,
+        "eval_envs": 8,
+        "num_steps_per_env": 128,
+        "budget": 50_000_000,
+        "save_interval": 50,
+        "curriculum_scale": 1.0,
+        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4},
+        "torch_threads": None,
+    },
+}
+
+
+def get_preset(name: str) -> dict[str, Any]:
+    """A copy of preset ``name``; unknown names list the valid ones."""
+    if name not in PRESETS:
+        raise AstarNavError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
+    return copy.deepcopy(PRESETS[name]) | {"name": name}

@@ -1,0 +1,191 @@
+"""``benchmark run``: scene, episodes and VAE (built or reused), PPO-LSTM training with a curriculum, greedy
+test evaluation, and a run folder ``<data_root>/runs/<name>/`` with config, checkpoints, TensorBoard logs,
+metrics.json, a training-curve PNG and a trajectories PNG."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from agents.evaluate import evaluate
+from agents.perception import TwinEncoder, collect, make_config, train_vae, vae_path
+from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, train_cfg
+from agents.policy.plots import plot_training_curve, plot_trajectories
+from agents.policy.vecenv import stage_number
+from benchmark.presets import get_preset
+from curricula import CURRICULUM_NAMES, make_curriculum
+from scene_import import SceneBundle, build_procedural
+from scene_import.atomic import write_json
+from scene_import.errors import AstarNavError
+from scene_import.paths import check_name, data_root, scenes_dir
+from scene_import.render_device import require_render_device
+from tasks import load_episodes, make_env, make_episodes, save_episodes
+from tasks.episodes import default_episodes_path
+
+TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
+_PROCEDURAL = re.compile(r"^(quantico|pleasant)-(\d+)$")
+
+
+def check_task(task: str, curriculum: str) -> None:
+    """Unknown task or curriculum names list the valid ones."""
+    if task not in TASKS:
+        raise AstarNavError(f"unknown task {task!r}; tasks: {', '.join(TASKS)}")
+    if curriculum not in CURRICULUM_NAMES:
+        raise AstarNavError(f"unknown curriculum {curriculum!r}; curricula: {', '.join(CURRICULUM_NAMES)}")
+
+
+def prepare_scene(name: str, root: Path) -> SceneBundle:
+    """Load scene ``name``; a missing procedural home (``quantico-N``, ``pleasant-N``) is built."""
+    check_name(name)
+    match = _PROCEDURAL.match(name)
+    if not (scenes_dir(root) / name).is_dir() and match:
+        return build_procedural(match.group(1), int(match.group(2)), data_root=root)
+    return SceneBundle.load(name, root)
+
+
+def prepare_episodes(bundle: SceneBundle, split: str, n: int, seed: int) -> Path:
+    """The scene's ``split`` episode file, made (``n`` episodes) when missing."""
+    path = default_episodes_path(bundle, split)
+    if path.is_file():
+        load_episodes(path, bundle)  # checks scene and navigability
+        return path
+    return save_episodes(path, make_episodes(bundle, split, n, seed=seed))
+
+
+def prepare_vae(bundle: SceneBundle, preset: dict[str, Any]) -> tuple[Path, TwinEncoder]:
+    """The scene's VAE for the preset, collected and trained when missing; refuses a VAE of another scene."""
+    path = vae_path(bundle, preset["vae_name"])
+    if not path.is_file():
+        cfg = make_config(preset["vae_preset"], **preset["vae_overrides"])
+        collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
+        train_vae(bundle, cfg, out=path)
+    encoder = TwinEncoder.load(path, preset=preset["vae_preset"])
+    if encoder.config.scene_sha256 and encoder.config.scene_sha256 != bundle.sha256:
+        raise AstarNavError(f"VAE {path} was trained on another scene (sha256 {encoder.config.scene_sha256[:12]}, "
+                            f"scene {bundle.name!r} is {bundle.sha256[:12]})")
+    return path, encoder
+
+
+def resolve_init(init: str, root: Path) -> Path:
+    """``--init``: a checkpoint file, or a run name (its latest checkpoint)."""
+    p = Path(init).expanduser()
+    if p.is_file():
+        return p
+    ckpt = latest_checkpoint(root / "runs" / init / "checkpoints") if re.match(r"^[\w.-]+$", init) else None
+    if ckpt is None:
+        raise AstarNavError(f"--init {init!r}: neither a checkpoint file nor a run with checkpoints")
+    return ckpt
+
+
+def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
+    """The run folder and its config: new (refusing an existing folder) or, with ``--resume``, the saved one."""
+    if args.resume:
+        run_dir = root / "runs" / check_name(args.resume, "run name")
+        cfg_path = run_dir / "config.json"
+        if not cfg_path.is_file():
+            raise AstarNavError(f"--resume {args.resume!r}: no run config {cfg_path}")
+        import json
+
+        cfg = json.loads(cfg_path.read_text())
+        if args.budget:
+            cfg["budget"] = int(args.budget)
+        return run_dir, cfg
+    check_task(args.task, args.curriculum)
+    preset = get_preset(args.preset)
+    scene = args.scene or TASKS[args.task]
+    if args.task == "pointnav_tl" and not args.init:
+        raise AstarNavError("--task pointnav_tl fine-tunes a trained policy: pass --init RUN or --init CHECKPOINT")
+    name = args.name or f"{args.task}-{args.curriculum}-{scene}-{args.preset}-s{args.seed}"
+    run_dir = root / "runs" / check_name(name, "run name")
+    if run_dir.exists():
+        raise AstarNavError(f"run folder {run_dir} exists: pass --resume {name} to continue it, or --name NEW")
+    cfg = {"name": name, "task": args.task, "curriculum": args.curriculum, "scene": scene, "seed": args.seed,
+           "budget": int(args.budget or preset["budget"]), "preset": preset,
+           "init": str(resolve_init(args.init, root)) if args.init else None}
+    return run_dir, cfg
+
+
+def _progress_hook(bar: tqdm) -> Any:
+    def hook(env: NavVecEnv) -> None:
+        bar.update(env.num_envs)
+        if env.total_steps % (env.num_envs * 8) == 0:
+            bar.set_postfix(ep=env.total_episodes, succ=f"{env.success_ema or 0:.2f}",
+                            spl=f"{env.spl_ema or 0:.2f}", stage=int(stage_number(env.curriculum)), refresh=False)
+    return hook
+
+
+def execute(args: Any) -> dict[str, Any]:
+    """The main job; returns the metrics written to metrics.json."""
+    t0 = time.time()
+    root = data_root(args.data_root)
+    run_dir, cfg = run_config(args, root)
+    preset, seed = cfg["preset"], int(cfg["seed"])
+    require_render_device()
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    if preset.get("torch_threads"):
+        torch.set_num_threads(int(preset["torch_threads"]))  # rendering (lavapipe) needs the other core
+    bundle = prepare_scene(cfg["scene"], root)
+    train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
+    test_path = prepare_episodes(bundle, "test", preset["test_episodes"], seed)
+    vae_file, encoder = prepare_vae(bundle, preset)
+    cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
+               test_episodes=str(test_path))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_json(run_dir / "config.json", cfg)
+    t_prep = time.time()
+
+    curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
+    env = make_env(scene=bundle.name, episodes=train_path, split="train", num_envs=preset["num_envs"],
+                   sensor_width=preset["sensor"], sensor_height=preset["sensor"], goal_provider=curriculum,
+                   data_root=root, seed=seed)
+    per_it = preset["num_envs"] * preset["num_steps_per_env"]
+    total_its = max(1, math.ceil(cfg["budget"] / per_it))
+    bar = tqdm(total=total_its * per_it, desc=f"train {cfg['name']}", unit="step", dynamic_ncols=True)
+    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed)
+    rl_cfg = train_cfg(env.num_actions, preset["num_steps_per_env"], preset["save_interval"],
+                       ppo=preset["ppo"], run_name=cfg["name"])
+    meta = {"preset": preset["name"], "scene": bundle.name, "task": cfg["task"]}
+    with open(run_dir / "train.log", "a") as log, contextlib.redirect_stdout(log):
+        runner = NavRunner(vec, rl_cfg, run_dir, meta=meta)
+        last = latest_checkpoint(run_dir / "checkpoints")
+        if last is not None:
+            runner.load(last)
+        elif cfg.get("init"):
+            runner.load(cfg["init"], resume=False)
+        bar.update(runner.current_learning_iteration * per_it)
+        remaining = total_its - runner.current_learning_iteration
+        if remaining > 0:
+            runner.learn(remaining)
+    bar.close()
+    vec.close()
+    t_train = time.time()
+
+    eval_env = make_env(scene=bundle.name, episodes=test_path, split="test", num_envs=preset["eval_envs"],
+                        sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root, seed=seed,
+                        shuffle=False)
+    result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), len(eval_env.episodes), seed=seed)
+    eval_env.close()
+    title = f"{cfg['task']} {cfg['curriculum']} on {bundle.name} ({preset['name']})"
+    plot_training_curve(vec.history, run_dir / "training_curve.png", title)
+    plot_trajectories(bundle.navmap, result.trajectories, run_dir / "trajectories.png", title)
+    metrics = {
+        "test": result.summary(),
+        "test_episodes": result.episodes,
+        "train": {"iterations": runner.current_learning_iteration + 1, "steps": vec.total_steps,
+                  "episodes": vec.total_episodes, "success_ema": vec.success_ema, "spl_ema": vec.spl_ema,
+                  "curriculum": curriculum.stage_info()},
+        "checkpoint": str(runner.last_checkpoint),
+        "seconds": {"prepare": t_prep - t0, "train": t_train - t_prep, "eval": time.time() - t_train,
+                    "total": time.time() - t0},
+    }
+    write_json(run_dir / "metrics.json", metrics)
+    return metrics | {"run_dir": str(run_dir)}
