@@ -74,3 +74,33 @@ def save_topdown(
         fig.savefig(fh, format="png")
     plt.close(fig)
     return out
+
+
+def save_views(bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0) -> Path:
+    """A strip of RGB (top) and depth (bottom) views from ``n`` spread-out free points of a bundle."""
+    from .sapien_scene import MAX_DEPTH, BundleViewer
+
+    nav = bundle.navmap
+    cells = np.argwhere(nav.islands == nav.largest_island)
+    rng = np.random.default_rng(seed)
+    picks = [cells[rng.integers(len(cells))]]
+    for _ in range(n - 1):  # farthest-point sampling: views from different parts of the home
+        d = np.min([np.linalg.norm(cells - p, axis=1) for p in picks], axis=0)
+        picks.append(cells[np.argmax(d)])
+    viewer = BundleViewer(bundle, size, size)
+    fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6), dpi=110, squeeze=False)
+    for k, ij in enumerate(picks):
+        xy = nav.cell_to_world(ij)
+        yaw = float(rng.uniform(0, 2 * np.pi))
+        frame = viewer.view(xy, yaw)
+        axes[0, k].imshow(frame.rgb)
+        axes[0, k].set_title(f"({xy[0]:.1f}, {xy[1]:.1f}) {np.rad2deg(yaw):.0f} deg", fontsize=7)
+        axes[1, k].imshow(frame.depth[..., 0], cmap="viridis", vmin=0, vmax=MAX_DEPTH)
+        for ax in axes[:, k]:
+            ax.set_axis_off()
+    fig.suptitle(f"{bundle.name}: RGB and depth (0-{MAX_DEPTH:g} m) at 1.25 m", fontsize=9)
+    fig.tight_layout()
+    with atomic_file(Path(out)) as fh:
+        fig.savefig(fh, format="png")
+    plt.close(fig)
+    return Path(out)

@@ -232,8 +232,11 @@ def test_cli_build_list_show_and_errors(tmp_path, capsys):
     assert main(["scenes", "build", "--family", "pleasant", "--seed", "2", "--data-root", root]) == 2
     assert "already exists" in capsys.readouterr().err
     out_png = tmp_path / "top.png"
-    assert main(["scenes", "show", "pleasant-2", "--out", str(out_png), "--data-root", root]) == 0
-    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    views = tmp_path / "views.png"
+    args = ["scenes", "show", "pleasant-2", "--out", str(out_png), "--views", str(views), "--data-root", root]
+    assert main(args) == 0
+    for png in (out_png, views):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["scenes", "list", "--data-root", root]) == 0
     assert "pleasant-2" in capsys.readouterr().out
     assert main(["scenes", "import", str(tmp_path / "nope.obj"), "--name", "x", "--data-root", root]) == 2
@@ -264,3 +267,16 @@ def tiny_closet() -> trimesh.Scene:
     from tests.scene_fixtures import room_parts
 
     return trimesh.Scene(room_parts(0, 0, 0.35, 2.0, [0.5, 0.5, 0.5, 1.0]))
+
+
+def test_missing_render_device_gives_one_clear_message(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    build_procedural("quantico", 1, data_root=tmp_path)
+    env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "no_such_icd.json"))
+    cmd = [sys.executable, "-m", "benchmark", "scenes", "scan", "quantico-1", "--data-root", str(tmp_path)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "mesa-vulkan-drivers" in proc.stderr and "Traceback" not in proc.stderr

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from scene_import.atomic import atomic_file, write_json
 from scene_import.bundle import SceneBundle, sha256_file
-from scene_import.sapien_scene import CAMERA_HEIGHT, MAX_DEPTH
+from scene_import.sapien_scene import CAMERA_HEIGHT, MAX_DEPTH, BundleViewer
 
 from .config import VIEWS_PER_POINT, YAW_STEP_DEG
 from .errors import DatasetError
@@ -27,6 +27,7 @@ from .errors import DatasetError
 FORMAT_VERSION = 1
 SHARD_POINTS = 64
 HELD_OUT_EVERY = 10  # points whose index % 10 == 9 are held out for validation
+MANIFEST_KEYS = ("scene_sha256", "width", "height", "seed", "points", "shard_points", "shards")
 
 
 def dataset_dir(bundle: SceneBundle, width: int) -> Path:
@@ -61,7 +62,7 @@ def points_of_shard(seed: int, k: int, n: int, bundle: SceneBundle) -> np.ndarra
     return bundle.navmap.sample_free(rng, n, island=bundle.navmap.largest_island)
 
 
-def render_points(viewer, points: np.ndarray, first_point: int,
+def render_points(viewer: BundleViewer, points: np.ndarray, first_point: int,
                   bar: tqdm | None = None) -> dict[str, np.ndarray]:
     """36 views per point with a ``BundleViewer``, as a shard's arrays."""
     yaws = np.deg2rad(np.arange(VIEWS_PER_POINT) * YAW_STEP_DEG)
@@ -88,6 +89,9 @@ def read_manifest(folder: Path) -> dict | None:
         manifest = json.loads(path.read_text())
         if manifest.get("format_version") != FORMAT_VERSION:
             raise ValueError(f"format_version {manifest.get('format_version')!r}, expected {FORMAT_VERSION}")
+        missing = [k for k in MANIFEST_KEYS if k not in manifest]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
         return manifest
     except (json.JSONDecodeError, ValueError, AttributeError) as exc:
         raise DatasetError(f"{path}: corrupt dataset manifest ({exc})") from exc
@@ -145,10 +149,10 @@ def collect(bundle: SceneBundle, width: int, points: int, seed: int = 0, overwri
         else:
             todo.append((k, name, count))
     write_json(folder / "manifest.json", manifest)
+    for stale in set(p.name for p in folder.glob("shard_*.npz")) - {f"shard_{k:05d}.npz" for k in range(n_shards)}:
+        (folder / stale).unlink()  # left by an earlier, larger collection
     if not todo:
         return folder
-    from scene_import.sapien_scene import BundleViewer
-
     viewer = BundleViewer(bundle, width, width)
     kept = points - sum(c for _, _, c in todo)
     with tqdm(total=points, initial=kept, unit="pt", desc=f"views {bundle.name} {width}px",

@@ -17,7 +17,7 @@ from scene_import.sapien_scene import MAX_DEPTH
 from .checkpoint import load_model, save_checkpoint, vae_path
 from .config import VAEConfig
 from .dataset import HELD_OUT_EVERY, ViewSet, load_views
-from .errors import CheckpointError, TrainingError
+from .errors import CheckpointError, DatasetError, TrainingError
 from .grid import save_recon_grid
 from .model import TwinVAE, vae_loss
 
@@ -101,6 +101,9 @@ def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None,
 
     cfg = cfg.replace(scene_sha256=bundle.sha256)
     views = load_views(bundle, cfg.width) if views is None else views
+    if views.rgb.shape[1:3] != (cfg.width, cfg.width):
+        raise DatasetError(f"views are {views.rgb.shape[2]}x{views.rgb.shape[1]} px, preset {cfg.preset!r} "
+                           f"needs {cfg.width}x{cfg.width}")
     train_views, held_views = views.split()
     if len(train_views) == 0 or len(held_views) == 0:
         raise TrainingError(f"dataset of scene {bundle.name!r} has {len(views)} views: too few to hold "

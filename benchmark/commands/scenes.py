@@ -47,6 +47,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     sh = verbs.add_parser("show", parents=[common], help="top-down PNG of a scene's navigable map")
     sh.add_argument("name")
     sh.add_argument("--out", default=None, help="PNG path (default: NAME-top.png in the current folder)")
+    sh.add_argument("--views", default=None, metavar="PNG", help="also render RGB and depth views into this PNG")
     sh.set_defaults(func=cmd_show)
 
     ls = verbs.add_parser("list", parents=[common], help="table of scene bundles")
@@ -101,6 +102,10 @@ def cmd_show(args: argparse.Namespace) -> int:
     out = Path(args.out or f"{bundle.name}-top.png")
     title = f"{bundle.name}: {bundle.meta['navigable_area_m2']:.1f} m^2 navigable"
     print(f"wrote {save_topdown(bundle.navmap, out, title)}")
+    if args.views:
+        from scene_import.topdown import save_views
+
+        print(f"wrote {save_views(bundle, Path(args.views))}")
     return 0
 
 
