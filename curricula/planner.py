@@ -4,7 +4,11 @@ pyastar2d charges every move the weight of the cell it enters, so with diagonal 
 step costs as much as a straight one (upstream issues hjweide/pyastar2d#13, #41): its optimal paths
 zig-zag and can take a detour that is only shorter in that metric. The planner therefore plans
 8-connected and 4-connected, shortens both by line-of-sight shortcutting over the free cells (which
-makes each a taut world polyline measured in meters) and keeps the shorter. On procedural homes that
+makes each a taut world polyline measured in meters) and keeps the shorter. Like a costmap's inflation
+layer, a planner made with ``margin > 0`` (curricula use ``SAFETY_MARGIN``) charges more for cells
+within the margin of the free space's edge and keeps shortcuts out of them, so
+paths (and the waypoints on them) do not graze walls where an agent with 0.25 m steps and 10 deg turns
+would struggle to come within 0.2 m of a waypoint. On procedural homes that
 is within 3 % of the fast-marching geodesic for 99 % of start/goal pairs (8-connected alone: 14 %).
 """
 
@@ -14,10 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyastar2d
+from scipy import ndimage
 
 from scene_import.navmap import NavMap
 
 from .errors import CurriculumError, NoPathError
+
+SAFETY_MARGIN = 0.15  # m of extra clearance (beyond the agent radius) that waypoint paths keep where there is room
+NEAR_WALL_COST = 3.0  # A* cost of a cell inside the margin, relative to 1 elsewhere
 
 
 @dataclass(frozen=True)
@@ -74,9 +82,15 @@ class PlannedPath:
 class AStarPlanner:
     """Shortest paths between world points on one navmap's free cells."""
 
-    def __init__(self, navmap: NavMap) -> None:
+    def __init__(self, navmap: NavMap, margin: float = 0.0) -> None:
         self.navmap = navmap
+        clearance = ndimage.distance_transform_edt(navmap.free) * navmap.resolution
+        near_wall = navmap.free & (clearance < margin)
         self._weights = np.where(navmap.free, 1.0, np.inf).astype(np.float32)
+        self._weights[near_wall] = NEAR_WALL_COST
+        # shortcuts may only cross cells with the margin, so that taut paths (and the waypoints on them)
+        # keep off the walls wherever there is room; near a start or goal in the margin the A* cells stay
+        self._sight = navmap.free & ~near_wall
         self._grid_origin = np.asarray(navmap.origin, dtype=np.float64)
 
     def check_free(self, xy: np.ndarray, what: str) -> np.ndarray:
@@ -115,8 +129,9 @@ class AStarPlanner:
         return min(paths, key=lambda p: p.length)
 
     def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Whether every grid cell that the segment a-b passes through is free (where it crosses a grid
-        line or vertex, the cell that ``floor`` gives for the crossing point is checked too)."""
+        """Whether every grid cell that the segment a-b passes through is free and off the safety margin
+        (where it crosses a grid line or vertex, the cell that ``floor`` gives for the crossing point is
+        checked too)."""
         res = self.navmap.resolution
         pa, pb = (a - self._grid_origin) / res, (b - self._grid_origin) / res
         d = pb - pa
@@ -129,7 +144,7 @@ class AStarPlanner:
         t = np.sort(np.concatenate(ts))
         t = np.concatenate([t, 0.5 * (t[:-1] + t[1:])])
         ij = np.floor(pa + t[:, None] * d).astype(np.int64)
-        free = self.navmap.free
+        free = self._sight
         if ij.min() < 0 or (ij >= free.shape).any():
             return False
         return bool(free[ij[:, 0], ij[:, 1]].all())

@@ -15,7 +15,7 @@ import numpy as np
 from scene_import.navmap import NavMap
 
 from .errors import CurriculumError
-from .planner import AStarPlanner
+from .planner import SAFETY_MARGIN, AStarPlanner
 from .schedules import (
     FWP_END,
     FWP_EPISODES,
@@ -44,7 +44,7 @@ class Curriculum:
             raise CurriculumError(f"a curriculum needs a scene_import NavMap, got {type(navmap).__name__}")
         self.navmap = navmap
         self.scale = check_scale(scale)
-        self.planner = AStarPlanner(navmap)
+        self.planner = AStarPlanner(navmap, margin=SAFETY_MARGIN)  # waypoints keep off the walls
         self.episodes = 0
 
     # --- goal provider -------------------------------------------------------------------------

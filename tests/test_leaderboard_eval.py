@@ -9,8 +9,10 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import multiprocessing as mp
 import pickle
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,12 +27,14 @@ from leaderboard import (
     Store,
     SubmissionRefused,
     leaderboard,
+    prepare_benchmark,
     register_benchmark_def,
     register_kind,
     submit,
 )
 from leaderboard.evaluate import check_action
-from scene_import import DistanceField
+from scene_import import DistanceField, SceneBundle
+from tasks.episodes import load_episodes, make_episodes
 
 BENCH = BenchmarkDef("eval-test-v1", "quantico-0", "quantico", 0, n_episodes=2, episode_seed=7)
 LIMITS = EvalLimits(episode_s=60, total_s=400, startup_s=300, progress=False)
@@ -110,11 +114,15 @@ def hanging_agent(env, manifest, ctx):
     return HangingAgent()
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory):
+def _register_test_kinds() -> None:
     register_benchmark_def(BENCH)
     for kind in ("field", "crashing", "nan", "hanging"):
         register_kind(f"test-{kind}", f"{__name__}:{kind}_agent")
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    _register_test_kinds()
     return tmp_path_factory.mktemp("lbdata")
 
 
@@ -220,6 +228,25 @@ def test_checkpoint_for_another_observation_size_is_refused(root, tmp_path):
     assert (len(store.submissions()), len(store.failures())) == counts
 
 
+def _submit_in_process(root: str, seed: int) -> None:
+    _register_test_kinds()
+    out = submit(baseline(Path(root), "test-field", seed=seed), f"field-seed{seed}", BENCH.name, root, limits=LIMITS)
+    assert out.status == "ranked", out.message
+
+
+@pytest.mark.slow
+def test_two_concurrent_submit_processes_both_land(root):
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=_submit_in_process, args=(str(root), seed)) for seed in (11, 12)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(600)
+        assert p.exitcode == 0
+    names = {s["name"] for s in Store.open(root).submissions(BENCH.name)}
+    assert {"field-seed11", "field-seed12"} <= names
+
+
 def test_invalid_actions_are_named():
     ok = check_action(torch.tensor([2.0]), 1, 3)
     assert ok.dtype == torch.long and ok.tolist() == [2]
@@ -244,3 +271,40 @@ def test_cli_leaderboard_table_and_site(root, tmp_path, capsys, monkeypatch):
     assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(tmp_path / "site")]) == 0
     index = (tmp_path / "site" / "index.html").read_text()
     assert 'data-name="field-oracle"' in index
+
+
+@pytest.mark.slow
+def test_cli_eval_prints_metrics_and_writes_episodes(root, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    out = tmp_path / "eval.json"
+    args = [
+        "eval",
+        str(baseline(root, "test-field", seed=5)),
+        "--benchmark",
+        BENCH.name,
+        "--episodes",
+        "1",
+        "--json",
+        str(out),
+        "--data-root",
+        str(root),
+    ]
+    assert cli_main(args) == 0
+    assert "spl" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert len(data["episodes"]) == 1 and data["episodes"][0]["success"] == 1.0
+    assert all(s["name"] != "field-seed5" for s in Store.open(root).submissions())  # eval records nothing
+
+
+@pytest.mark.slow
+def test_default_benchmark_holds_500_held_out_episodes(tmp_path):
+    store = Store.open(tmp_path)
+    prepared = prepare_benchmark("pointnav-quantico-v1", store, tmp_path)
+    assert prepared.n_episodes >= 500 and prepared.bench.scene == "quantico-0"
+    assert store.benchmark("pointnav-quantico-v1")["episodes_sha256"] == prepared.episodes_sha256
+    test = load_episodes(prepared.episodes_path)  # held out: no train episode among them
+    train = make_episodes(SceneBundle.load("quantico-0", tmp_path), "train", 200, 0)
+    pairs = {(tuple(np.round(e.start_xy, 3)), tuple(np.round(e.goal_xy, 3))) for e in test}
+    assert not pairs & {(tuple(np.round(e.start_xy, 3)), tuple(np.round(e.goal_xy, 3))) for e in train}
+    again = prepare_benchmark("pointnav-quantico-v1", store, tmp_path)  # reuses the file, same hash
+    assert again.episodes_sha256 == prepared.episodes_sha256

@@ -232,3 +232,24 @@ def test_vecenv_renders_encodes_and_drives_curriculum(home, tmp_path):
     assert vec2.total_episodes == vec.total_episodes and len(vec2.history) == len(vec.history)
     vec.close()
     vec2.close()
+
+
+def test_run_refuses_bad_names_and_existing_folder(tmp_path):
+    import argparse
+
+    from benchmark.run import check_task, run_config
+    from scene_import.errors import AstarNavError
+
+    with pytest.raises(AstarNavError, match="tasks: pointnav, pointnav_tl"):
+        check_task("pointgoal", "swp10")
+    with pytest.raises(AstarNavError, match="curricula: pointnav"):
+        check_task("pointnav", "swp99x")
+    args = argparse.Namespace(task="pointnav", curriculum="swp10", preset="smoke", budget=None, seed=0, scene=None,
+                              name="r1", init=None, resume=None)
+    run_dir, cfg = run_config(args, tmp_path)
+    assert cfg["budget"] == 2048 and cfg["scene"] == "quantico-0" and run_dir == tmp_path / "runs" / "r1"
+    run_dir.mkdir(parents=True)
+    with pytest.raises(AstarNavError, match="--resume r1"):
+        run_config(args, tmp_path)
+    with pytest.raises(AstarNavError, match="pass --init"):
+        run_config(argparse.Namespace(**{**vars(args), "task": "pointnav_tl", "name": "r2"}), tmp_path)

@@ -9,6 +9,8 @@ import torch
 from .config import make_config
 from .model import TwinVAE
 
+PAIR_TARGETS = {"cpu": 700}  # encoding a pair must cost less than rendering it (~500-700 frames/s at 64 px)
+
 
 @torch.inference_mode()
 def images_per_second(encode, x: torch.Tensor, min_seconds: float = 0.5, warmup: int = 3) -> float:
@@ -41,6 +43,9 @@ def encoder_perf_rows(preset: str = "cpu", batches: tuple[int, ...] = (16, 64), 
         for branch, value in (("RGB", rgb), ("depth", depth)):
             rows.append({"what": f"VAE encoder {branch} ({preset})", "size": size, "value": value,
                          "unit": "images/s"})
-        rows.append({"what": f"VAE encoder RGB-D pair ({preset})", "size": size,
-                     "value": 1.0 / (1.0 / rgb + 1.0 / depth), "unit": "pairs/s"})
+        pair = {"what": f"VAE encoder RGB-D pair ({preset})", "size": size,
+                "value": 1.0 / (1.0 / rgb + 1.0 / depth), "unit": "pairs/s"}
+        if preset in PAIR_TARGETS:
+            pair["target"] = f">= {PAIR_TARGETS[preset]}"
+        rows.append(pair)
     return rows
