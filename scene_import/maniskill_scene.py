@@ -17,9 +17,10 @@ class BundleSceneBuilder(SceneBuilder):
 
     builds_lighting = True
 
-    def __init__(self, env, bundle: SceneBundle, robot_init_qpos_noise: float = 0.0) -> None:
+    def __init__(self, env, bundle: SceneBundle, robot_init_qpos_noise: float = 0.0, collision: bool = True) -> None:
         super().__init__(env, robot_init_qpos_noise=robot_init_qpos_noise)
         self.bundle = bundle
+        self.collision = collision  # tasks that move kinematically on the navmap can skip collision cooking
         nav = bundle.navmap
         self.navigable_positions = [nav.cell_to_world(np.argwhere(nav.islands == nav.largest_island))]
 
@@ -27,7 +28,8 @@ class BundleSceneBuilder(SceneBuilder):
         mesh = str(Path(self.bundle.mesh_path))
         builder = self.scene.create_actor_builder()
         builder.add_visual_from_file(mesh)
-        builder.add_nonconvex_collision_from_file(mesh)
+        if self.collision:
+            builder.add_nonconvex_collision_from_file(mesh)
         builder.initial_pose = sapien.Pose()
         self.home = builder.build_static(name=f"scene-{self.bundle.name}")
         self.scene_objects = {"home": self.home}

@@ -5,7 +5,8 @@
 - SPL: ``success * l / max(l, p)``, ``l`` the geodesic start-goal distance, ``p`` the path the agent walked.
 - SoftSPL: ``max(0, 1 - d_T / l) * l / max(l, p)``, ``d_T`` the final distance to the goal.
 
-All functions take floats or torch tensors (elementwise, batched) and return the same kind.
+All functions take floats, torch tensors or numpy arrays (elementwise, batched) and return the same kind;
+arrays follow the tensors' float32 arithmetic.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 import torch
 
 SUCCESS_DISTANCE = 0.2  # meters, habitat-lab's default success_distance for PointNav
-Number = float | torch.Tensor
+Number = float | torch.Tensor | np.ndarray
 
 
 def success(distance_to_goal: Number, stop_called: Number | None = None,
@@ -27,6 +28,11 @@ def success(distance_to_goal: Number, stop_called: Number | None = None,
         if stop_called is not None:
             ok = ok & torch.as_tensor(stop_called, dtype=torch.bool, device=distance_to_goal.device)
         return ok.float()
+    if isinstance(distance_to_goal, np.ndarray):
+        ok = distance_to_goal < np.float32(success_distance)
+        if stop_called is not None:
+            ok = ok & np.asarray(stop_called, dtype=bool)
+        return ok.astype(np.float32)
     ok = distance_to_goal < success_distance and (stop_called is None or bool(stop_called))
     return float(ok)
 
@@ -36,6 +42,9 @@ def _ratio(geodesic: Number, path_length: Number) -> Number:
         g = torch.as_tensor(geodesic, dtype=torch.float32)
         p = torch.as_tensor(path_length, dtype=torch.float32, device=g.device)
         return g / torch.maximum(g, p).clamp_min(1e-9)
+    if isinstance(geodesic, np.ndarray) or isinstance(path_length, np.ndarray):
+        g, p = np.asarray(geodesic, dtype=np.float32), np.asarray(path_length, dtype=np.float32)
+        return g / np.maximum(np.maximum(g, p), np.float32(1e-9))
     return float(geodesic) / max(float(geodesic), float(path_length), 1e-9)
 
 
@@ -49,6 +58,9 @@ def softspl(distance_to_goal: Number, geodesic: Number, path_length: Number) -> 
     if isinstance(distance_to_goal, torch.Tensor):
         g = torch.as_tensor(geodesic, dtype=torch.float32, device=distance_to_goal.device)
         soft = (1.0 - distance_to_goal / g.clamp_min(1e-9)).clamp_min(0.0)
+    elif isinstance(distance_to_goal, np.ndarray):
+        g = np.asarray(geodesic, dtype=np.float32)
+        soft = np.maximum(np.float32(1.0) - distance_to_goal / np.maximum(g, np.float32(1e-9)), np.float32(0.0))
     else:
         soft = max(0.0, 1.0 - float(distance_to_goal) / max(float(geodesic), 1e-9))
     return soft * _ratio(geodesic, path_length)

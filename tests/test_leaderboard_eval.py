@@ -134,7 +134,7 @@ def baseline(root, kind: str, seed: int = 0):
 
 
 def test_submission_is_ranked_and_resubmission_is_recognised(root):
-    out = submit(baseline(root, "test-field"), "field-oracle", BENCH.name, root, limits=LIMITS)
+    out = submit(baseline(root, "oracle"), "oracle-astar", BENCH.name, root, limits=LIMITS)
     assert out.status == "ranked", out.message
     store = Store.open(root)
     rows = store.episodes(out.submission_id)
@@ -145,12 +145,12 @@ def test_submission_is_ranked_and_resubmission_is_recognised(root):
     assert sub["episodes_sha256"] == store.benchmark(BENCH.name)["episodes_sha256"]
     trajs = store.trajectories(out.submission_id)
     assert len(trajs) == 2 and len(trajs[0]["xy"]) > 3
-    again = submit(baseline(root, "test-field"), "field-again", BENCH.name, root, limits=LIMITS)
+    again = submit(baseline(root, "oracle"), "oracle-again", BENCH.name, root, limits=LIMITS)
     assert again.status == "duplicate" and again.submission_id == out.submission_id
     assert len(store.submissions(BENCH.name)) == 1
     with pytest.raises(LeaderboardError, match="already used by another checkpoint"):
-        submit(baseline(root, "test-field", seed=1), "field-oracle", BENCH.name, root, limits=LIMITS)
-    assert [e.name for e in leaderboard(store, BENCH.name)] == ["field-oracle"]
+        submit(baseline(root, "oracle", seed=1), "oracle-astar", BENCH.name, root, limits=LIMITS)
+    assert [e.name for e in leaderboard(store, BENCH.name)] == ["oracle-astar"]
 
 
 @pytest.mark.parametrize(
@@ -267,10 +267,10 @@ def test_cli_leaderboard_table_and_site(root, tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
     assert cli_main(["leaderboard", "--data-root", str(root), "--benchmark", BENCH.name, "--failures"]) == 0
     out = capsys.readouterr().out
-    assert "field-oracle" in out and "SPL" in out and "agent raised in act" in out and "± " in out
+    assert "oracle-astar" in out and "SPL" in out and "agent raised in act" in out and "± " in out
     assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(tmp_path / "site")]) == 0
     index = (tmp_path / "site" / "index.html").read_text()
-    assert 'data-name="field-oracle"' in index
+    assert 'data-name="oracle-astar"' in index
 
 
 @pytest.mark.slow
@@ -289,8 +289,10 @@ def test_cli_eval_prints_metrics_and_writes_episodes(root, tmp_path, capsys, mon
         "--data-root",
         str(root),
     ]
-    assert cli_main(args) == 0
-    assert "spl" in capsys.readouterr().out
+    code = cli_main(args)
+    captured = capsys.readouterr()
+    assert code == 0, captured.err[-2000:]
+    assert "spl" in captured.out
     data = json.loads(out.read_text())
     assert len(data["episodes"]) == 1 and data["episodes"][0]["success"] == 1.0
     assert all(s["name"] != "field-seed5" for s in Store.open(root).submissions())  # eval records nothing

@@ -166,8 +166,11 @@ def test_checkpoint_of_another_preset(home, trained, tmp_path):
     ckpt = trained[1].checkpoint
     with pytest.raises(CheckpointError, match="preset 'tiny32'.*does not match preset 'cpu'"):
         TwinEncoder.load(ckpt, preset="cpu")
+    other = make_config("cpu", width=32, channels=(8, 16, 32), iterations=1)
     with pytest.raises(CheckpointError, match="does not match"):
-        train_vae(home, make_config("cpu", iterations=1), views=trained[0], init=ckpt, out=tmp_path / "x.st")
+        train_vae(home, other, views=trained[0], init=ckpt, out=tmp_path / "x.safetensors", progress=False)
+    with pytest.raises(DatasetError, match="views are 32x32 px, preset 'cpu' needs 64x64"):
+        train_vae(home, make_config("cpu"), views=trained[0], out=tmp_path / "y.safetensors", progress=False)
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(ckpt.read_bytes()[:1000])
     with pytest.raises(CheckpointError, match="bad.safetensors"):

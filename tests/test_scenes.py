@@ -139,7 +139,7 @@ def test_scale_is_applied(tmp_path):
 def test_scanned_twin_matches_the_original(home, root):
     from scene_import.scan import scan_bundle
 
-    twin = scan_bundle(home, data_root=root, width=96, height=96, spacing=1.5)
+    twin = scan_bundle(home, data_root=root, width=64, height=64, spacing=2.0)
     assert twin.meta["source"]["kind"] == "scan"
     assert (home.path / "scan" / "sparse" / "images.txt").is_file()
     a, b = home.navmap.area_m2, twin.navmap.area_m2

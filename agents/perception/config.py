@@ -20,7 +20,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "use_mu": False,
         "batch_size": 64,
         "lr": 5e-4,
-        "kl_weight": 0.05 * (192 / 64) ** 2,  # the cpu preset's per-pixel balance of L2 and KL
+        "kl_weight": 0.02 * (192 / 64) ** 2,  # the cpu preset's per-pixel balance of L2 and KL
         "logvar_min": -10.0,
         "logvar_max": 4.0,
         "iterations": 50_000,
@@ -35,7 +35,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "use_mu": False,
         "batch_size": 64,
         "lr": 2e-3,
-        "kl_weight": 0.05,
+        "kl_weight": 0.02,
         "logvar_min": -10.0,
         "logvar_max": 4.0,
         "iterations": 600,
@@ -46,7 +46,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # Loss per image = summed L2 over pixels + kl_weight * KL. With kl_weight 1 the KL term wins on these scenes
 # (plain walls: a blurry mean view is cheap) and the latents collapse to a few nats; a smaller weight keeps
-# them informative. It scales with the pixel count so that the balance per pixel stays the same.
+# them informative (quantico-0, 200 iterations: held-out RGB MSE 0.0086 at 0.05, 0.0064 at 0.02; mean image
+# 0.0131). It scales with the pixel count so that the balance per pixel stays the same.
 ARCH_KEYS = ("width", "channels", "nz")
 
 

@@ -119,12 +119,10 @@ def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None,
     grid = out.with_name(f"{out.stem}_recon.png")
     result = TrainResult(checkpoint=out, grid=grid, log_dir=log_dir)
     info = {"scene": bundle.name, "views": len(views), "init": str(init) if init else None}
-    writer = SummaryWriter(log_dir=str(log_dir))
     start, running = time.time(), math.nan
-    try:
-        bar = tqdm(range(1, cfg.iterations + 1), desc=f"vae {bundle.name} {cfg.preset}", unit="it",
-                   disable=not progress)
-        for it in bar:
+    with SummaryWriter(log_dir=str(log_dir)) as writer, \
+            tqdm(total=cfg.iterations, desc=f"vae {bundle.name} {cfg.preset}", unit="it", disable=not progress) as bar:
+        for it in range(1, cfg.iterations + 1):
             x_rgb, x_depth = train.batch(torch.randint(len(train), (cfg.batch_size,), generator=gen))
             loss, parts = twin_loss(model, x_rgb, x_depth, cfg.kl_weight)
             value = loss.item()
@@ -136,7 +134,8 @@ def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None,
             opt.step()
             result.losses.append(value)
             running = value if math.isnan(running) else 0.95 * running + 0.05 * value
-            bar.set_postfix(loss=f"{running:.1f}")
+            bar.set_postfix(loss=f"{running:.1f}", refresh=False)
+            bar.update(1)
             if it % LOG_EVERY == 0 or it == 1:
                 writer.add_scalar("loss/total", value, it)
                 for k, v in parts.items():
@@ -146,8 +145,6 @@ def train_vae(bundle: SceneBundle, cfg: VAEConfig, views: ViewSet | None = None,
                 for k, v in result.held_out.items():
                     writer.add_scalar(f"held_out/{k}", v, it)
                 save_checkpoint(out, model, {**info, "iteration": it, "held_out": result.held_out})
-    finally:
-        writer.close()
     result.seconds = time.time() - start
     pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
     save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{bundle.name} {cfg.preset}")
