@@ -2,7 +2,8 @@
 
 ``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 45 minutes
 on a 2-core machine at 64x64. ``paper``: the paper's sizes (192 px VAE, ~80k-episode curricula).
-The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset.
+The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset, with the
+paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PAPER_PPO``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,16 @@ import copy
 from typing import Any
 
 from scene_import.errors import AstarNavError
+
+# rsl-rl's default adaptive schedule raises the learning rate x1.5 whenever the KL measured at the start of a
+# mini-batch is below desired_kl / 2, which with 2-4 mini-batches per update is almost always: the rate hits its
+# 1e-2 cap within ~30 updates and the categorical policy collapses (to turning in place) before it learns to use
+# the pointgoal. A fixed 3e-4 (Habitat's PPO uses 2.5e-4) and a slightly larger entropy bonus keep it exploring.
+TRAINING_PPO: dict[str, Any] = {"schedule": "fixed", "learning_rate": 3e-4, "entropy_coef": 0.03}
+
+# ``policy_use_mu``: the policy reads the VAE posterior mean. Sampled z (the paper) adds fresh N(0, sigma) noise
+# to every latent at every step; with the short cpu-size VAE trainings most dims have sigma ~ 1, so 256 of the
+# policy's 259 inputs are per-step noise that hides the 3 pointgoal/heading inputs at these step budgets.
 
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {
@@ -26,7 +37,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "budget": 2048,
         "save_interval": 4,
         "curriculum_scale": 0.002,
-        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2},
+        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2, **TRAINING_PPO},
+        "policy_use_mu": True,
         "torch_threads": 1,
     },
     "cpu": {
@@ -42,7 +54,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "budget": 200_000,
         "save_interval": 20,
         "curriculum_scale": 0.02,
-        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4},
+        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4, **TRAINING_PPO},
+        "policy_use_mu": True,
         "torch_threads": 1,
     },
     "paper": {
@@ -58,7 +71,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "budget": 50_000_000,
         "save_interval": 50,
         "curriculum_scale": 1.0,
-        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4},
+        "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4, **TRAINING_PPO},
+        "policy_use_mu": False,
         "torch_threads": None,
     },
 }

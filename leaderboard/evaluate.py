@@ -133,6 +133,7 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
             sensor_height=m["sensor_height"],
             data_root=job["data_root"],
             seed=job["seed"],
+            obs_mode=job["obs_mode"],
         )
         weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
         ctx = {
@@ -207,6 +208,7 @@ def evaluate(
     job = {
         "env_factory": prepared.bench.env_factory,
         "agent_factory": kind.factory,
+        "obs_mode": "rgb+depth" if kind.visual else "state",  # same episodes and metrics, no rendering
         "scene": prepared.bench.scene,
         "episodes_path": str(prepared.episodes_path),
         "split": prepared.bench.split,

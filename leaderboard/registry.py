@@ -23,11 +23,12 @@ class AgentKind:
     name: str
     factory: str  # "module:function"
     needs_weights: bool
+    visual: bool = True  # False: the agent never looks at rgb/depth, so its episodes are played unrendered
 
 
 _REGISTRY: dict[str, AgentKind] = {
-    "random": AgentKind("random", "leaderboard.adapters:random_agent", False),
-    "oracle": AgentKind("oracle", "leaderboard.adapters:oracle_agent", False),
+    "random": AgentKind("random", "leaderboard.adapters:random_agent", False, visual=False),
+    "oracle": AgentKind("oracle", "leaderboard.adapters:oracle_agent", False, visual=False),
     "policy": AgentKind("policy", "leaderboard.adapters:policy_agent", True),
 }
 

@@ -3,8 +3,8 @@
 Habitat semantics: MOVE_FORWARD 0.25 m, TURN_LEFT / TURN_RIGHT 10 deg, STOP with ``stop_action=True``
 (otherwise the episode succeeds as soon as the agent is within 0.2 m of the final goal), 500 steps.
 All state is batched in torch over ``num_envs`` so the ManiSkill GPU backend works. On the CPU backend
-(one env per instance) a step runs the same arithmetic in numpy on views of those tensors
-(``motion``'s ``*_np`` twins, bit-identical results), because torch's per-op cost dominates a batch of one.
+(one env per instance) ``cpu_step.NumpyStepper`` runs the same arithmetic in numpy on views of those
+tensors (bit-identical results), because torch's per-op cost dominates a batch of one.
 No physics step is taken: nothing in the scene is dynamic and the body is moved kinematically.
 """
 
@@ -28,10 +28,11 @@ from scene_import.render_device import require_render_device
 from scene_import.sapien_scene import CAMERA_FOV_DEG, CAMERA_HEIGHT, MAX_DEPTH, picture_to_frame
 
 from . import metrics
+from .cpu_step import STATE_KEYS, CpuStepper
 from .episodes import Episode, default_episodes_path, load_episodes, make_episodes
 from .errors import TaskError
 from .goals import FinalGoalProvider, GoalProvider, checked_goal_sequence
-from .motion import STOP, FieldStack, TorchNavMap, cos_sin_np, move, move_np, norm_np
+from .motion import STOP, FieldStack, TorchNavMap, move
 
 MAX_EPISODE_STEPS = 500
 SLACK_REWARD = -0.01
@@ -122,7 +123,10 @@ class PointNavEnv(BaseEnv):
         self._stopped = zeros(torch.bool)
         self._d_final = zeros()
         self._all_envs = torch.arange(n, device=self.device)
-        self._numpy_step = self.device.type == "cpu" and n == 1  # the CPU backend holds one env
+        self._cpu: CpuStepper | None = None  # the CPU backend holds one env: step it on scalars
+        if self.device.type == "cpu" and n == 1:
+            self._cpu = CpuStepper(self._nav, self._fields, {k: getattr(self, f"_{k}") for k in STATE_KEYS},
+                                     self.stop_action, self._eye_z, SLACK_REWARD, SUCCESS_REWARD)
 
     def _load_lighting(self, options: dict) -> None:
         """The scene builder already added the bundle's lights."""
@@ -179,18 +183,14 @@ class PointNavEnv(BaseEnv):
         d = self._fields.distance(self._pos, torch.stack([self._goal_idx, self._n_goals - 1], dim=-1))
         self._prev_d[e] = d[e, 0]
         self._d0[e] = d[e, 1]
-        self._d_final = d[:, 1]
+        self._d_final[:] = d[:, 1]  # in place: the CPU stepper holds a view
         self._update_eval()
         self._set_body_pose(e)
 
     def _set_body_pose(self, env_idx: torch.Tensor) -> None:
-        """Place the camera body at the agents' positions and yaws (numpy into a sapien pose on the CPU)."""
-        if self._numpy_step:  # one env: the pose ManiSkill's Actor.set_pose would build, without torch
-            yaw = self._yaw.numpy()
-            c, s = cos_sin_np(yaw / np.float32(2))
-            zero = np.float32(0) * yaw
-            p = np.array([*self._pos.numpy()[0], self._eye_z], dtype=np.float32)
-            self.body.set_pose(sapien.Pose(p, np.array([c[0], zero[0], zero[0], s[0]], dtype=np.float32)))
+        """Place the camera body at the agents' positions and yaws (a sapien pose straight from numpy on the CPU)."""
+        if self._cpu is not None:
+            self.body.set_pose(self._cpu.body_pose())
             return
         yaw = self._yaw[env_idx]
         p = torch.cat([self._pos[env_idx], torch.full_like(yaw[:, None], self._eye_z)], dim=-1)
@@ -203,8 +203,9 @@ class PointNavEnv(BaseEnv):
         if action is None:
             return None
         action = self._check_action(action)
-        if self._numpy_step:
-            self._step_numpy(action.numpy())
+        if self._cpu is not None:
+            self._cpu.step(action.item())
+            self._set_body_pose(self._all_envs)
             return action
         old = self._pos.clone()
         new_pos, self._yaw, collided = move(self._nav, self._pos, self._yaw, action)
@@ -227,38 +228,14 @@ class PointNavEnv(BaseEnv):
         self._update_eval()
         return action
 
-    def _step_numpy(self, action: np.ndarray) -> None:
-        """``_step_action``'s arithmetic in numpy on CPU tensors (same float32 operations, same order)."""
-        f32 = np.float32
-        pos, yaw = self._pos.numpy(), self._yaw.numpy()
-        new_pos, new_yaw, collided = move_np(self._nav, pos, yaw, action)
-        path = self._path.numpy() + norm_np(new_pos - pos)
-        collisions = self._collisions.numpy() + collided.astype(f32)
-        stopped = self._stopped.numpy() | (action == STOP)
-        goal_idx, last = self._goal_idx.numpy(), self._n_goals.numpy() - 1
-        nxt = np.minimum(goal_idx + 1, last)
-        d = self._fields.distance_np(new_pos, np.stack([goal_idx, nxt, last], axis=-1))
-        d_cur, d_next, d_final = d[:, 0], d[:, 1], d[:, 2]
-        final = goal_idx == last
-        reached = d_cur < f32(metrics.SUCCESS_DISTANCE)
-        success = final & reached & (stopped if self.stop_action else True)
-        reward = self._prev_d.numpy() - d_cur + f32(SLACK_REWARD) + f32(SUCCESS_REWARD) * success.astype(f32)
-        advance = reached & ~final
-        t = torch.from_numpy
-        self._pos, self._yaw, self._path, self._collisions = t(new_pos), t(new_yaw), t(path), t(collisions)
-        self._stopped, self._d_final, self._reward = t(stopped), t(d_final), t(reward)
-        self._goal_idx = t(goal_idx + advance)
-        self._prev_d = t(np.where(advance, d_next, d_cur))
-        self._set_body_pose(self._all_envs)
-        self._update_eval()
-
     def _check_action(self, action) -> torch.Tensor:
         """Actions as a long tensor (N,) on the env's device; non-integer, miscounted or unknown ones raise."""
         a = torch.as_tensor(action, device=self.device)
-        v = a.numpy() if self._numpy_step else a  # numpy checks: the same tests at a fraction of the cost
+        cpu = self._cpu is not None
+        v = a.numpy() if cpu else a  # numpy on the CPU: the same tests at a fraction of the cost
         if a.dtype.is_floating_point and not bool((v == v.round()).all()):
             raise TaskError(f"actions must be integers, got {a.tolist()}")
-        v = v.reshape(-1).astype(np.int64) if self._numpy_step else v.long().reshape(-1)
+        v = v.reshape(-1).astype(np.int64) if cpu else v.long().reshape(-1)
         if v.shape[0] != self.num_envs:
             raise TaskError(f"expected {self.num_envs} actions, got {v.shape[0]} ({v.tolist()})")
         if bool(((v < 0) | (v >= self.num_actions)).any()):
@@ -266,32 +243,32 @@ class PointNavEnv(BaseEnv):
                 f"action out of range in {v.tolist()}: valid actions are 0..{self.num_actions - 1} "
                 f"(0 forward, 1 left, 2 right{', 3 stop' if self.stop_action else ''})"
             )
-        return torch.from_numpy(v) if self._numpy_step else v
+        return torch.from_numpy(v) if cpu else v
 
     def _update_eval(self) -> None:
-        """Metrics of the current state (habitat-lab definitions), kept for ``evaluate`` (numpy on the CPU)."""
-        as_np = (lambda x: x.numpy()) if self._numpy_step else (lambda x: x)  # noqa: E731
-        d_final, d0, path, stopped = (as_np(x) for x in (self._d_final, self._d0, self._path, self._stopped))
-        success = metrics.success(d_final, stopped if self.stop_action else None) > 0
-        s = success.astype(np.float32) if self._numpy_step else success.float()
+        """Metrics of the current state (habitat-lab definitions), kept for ``evaluate`` (GPU backend)."""
+        if self._cpu is not None:  # the CPU stepper evaluates its state on demand
+            return
+        success = metrics.success(self._d_final, self._stopped if self.stop_action else None) > 0
+        s = success.float()
         self._eval = {
             "success": success,
-            "fail": stopped & ~success if self.stop_action else success & False,
-            "spl": metrics.spl(s, d0, path),
-            "softspl": metrics.softspl(d_final, d0, path),
-            "distance_to_goal": d_final,
-            "path_length": path,
-            "collisions": as_np(self._collisions),
-            "geodesic_distance": d0,
-            "goal_index": as_np(self._goal_idx),
-            "episode_index": as_np(self._episode_idx),
-            "positions": as_np(self._pos),
-            "yaw": as_np(self._yaw),
+            "fail": self._stopped & ~success if self.stop_action else torch.zeros_like(success),
+            "spl": metrics.spl(s, self._d0, self._path),
+            "softspl": metrics.softspl(self._d_final, self._d0, self._path),
+            "distance_to_goal": self._d_final,
+            "path_length": self._path,
+            "collisions": self._collisions,
+            "geodesic_distance": self._d0,
+            "goal_index": self._goal_idx,
+            "episode_index": self._episode_idx,
+            "positions": self._pos,
+            "yaw": self._yaw,
         }
 
     def evaluate(self) -> dict:
-        if self._numpy_step:
-            return {k: torch.from_numpy(np.array(v)) for k, v in self._eval.items()}
+        if self._cpu is not None:
+            return self._cpu.evaluation()
         return {k: v.clone() for k, v in self._eval.items()}
 
     def compute_dense_reward(self, obs, action, info) -> torch.Tensor:
@@ -299,14 +276,8 @@ class PointNavEnv(BaseEnv):
 
     # ---------------------------------------------------------------- observations
     def _pointgoal_heading(self) -> tuple[torch.Tensor, torch.Tensor]:
-        if self._numpy_step:
-            yaw = self._yaw.numpy()
-            vec = self._fields.goals.numpy()[np.arange(self.num_envs), self._goal_idx.numpy()] - self._pos.numpy()
-            tv = torch.from_numpy(vec)
-            bearing = torch.atan2(tv[:, 1], tv[:, 0]).numpy()
-            f32 = np.float32
-            phi = np.remainder(bearing - yaw + f32(np.pi), f32(2 * np.pi)) - f32(np.pi)
-            return torch.from_numpy(np.stack([norm_np(vec), phi], axis=-1)), torch.from_numpy(yaw[:, None].copy())
+        if self._cpu is not None:
+            return self._cpu.pointgoal_heading()
         env = torch.arange(self.num_envs, device=self.device)
         vec = self._fields.goals[env, self._goal_idx] - self._pos
         rho = vec.norm(dim=-1)
