@@ -21,6 +21,7 @@ from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, 
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
 from benchmark.presets import get_preset
+from benchmark.record import record_run, test_episodes_path, write_manifest
 from curricula import CURRICULUM_NAMES, make_curriculum
 from scene_import import SceneBundle, build_procedural
 from scene_import.atomic import write_json
@@ -135,7 +136,9 @@ def execute(args: Any) -> dict[str, Any]:
         torch.set_num_threads(int(preset["torch_threads"]))  # rendering (lavapipe) needs the other core
     bundle = prepare_scene(cfg["scene"], root)
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
-    test_path = prepare_episodes(bundle, "test", preset["test_episodes"], seed)
+    # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
+    test_path = test_episodes_path(cfg["task"], bundle.name, root) or prepare_episodes(
+        bundle, "test", preset["test_episodes"], seed)
     vae_file, encoder = prepare_vae(bundle, preset)
     cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
                test_episodes=str(test_path))
@@ -172,7 +175,8 @@ def execute(args: Any) -> dict[str, Any]:
     eval_env = make_env(scene=bundle.name, episodes=test_path, split="test", num_envs=preset["eval_envs"],
                         sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root, seed=seed,
                         shuffle=False)
-    result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), len(eval_env.episodes), seed=seed)
+    n_test = min(preset["test_episodes"], len(eval_env.episodes))
+    result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), n_test, seed=seed)
     eval_env.close()
     title = f"{cfg['task']} {cfg['curriculum']} on {bundle.name} ({preset['name']})"
     plot_training_curve(vec.history, run_dir / "training_curve.png", title)
@@ -187,5 +191,9 @@ def execute(args: Any) -> dict[str, Any]:
         "seconds": {"prepare": t_prep - t0, "train": t_train - t_prep, "eval": time.time() - t_train,
                     "total": time.time() - t0},
     }
+    write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
+                   bool(preset.get("policy_use_mu")))
+    metrics["leaderboard"] = record_run(run_dir, cfg, root, n_test)
+    metrics["seconds"]["total"] = time.time() - t0
     write_json(run_dir / "metrics.json", metrics)
     return metrics | {"run_dir": str(run_dir)}

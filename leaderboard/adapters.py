@@ -51,7 +51,8 @@ def policy_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any
     if ctx["checkpoint"] is None:
         raise SubmissionRefused("agent kind 'policy' needs a checkpoint")
     vae = _vae_file(env, manifest, ctx)
-    encoder = TwinEncoder.load(vae, device=ctx["device"], seed=int(manifest.get("seed", 0)))
+    use_mu = (manifest.get("extra") or {}).get("use_mu")  # as in training: the posterior mean, or sampled z
+    encoder = TwinEncoder.load(vae, device=ctx["device"], seed=int(manifest.get("seed", 0)), use_mu=use_mu)
     width = int(encoder.config.width)
     size = (int(manifest["sensor_width"]), int(manifest["sensor_height"]))
     if size != (width, width):

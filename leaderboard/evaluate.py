@@ -208,7 +208,7 @@ def evaluate(
     job = {
         "env_factory": prepared.bench.env_factory,
         "agent_factory": kind.factory,
-        "obs_mode": "rgb+depth" if kind.visual else "state",  # same episodes and metrics, no rendering
+        "obs_mode": "rgb+depth" if kind.visual else "state_dict",  # pointgoal and heading only: no rendering
         "scene": prepared.bench.scene,
         "episodes_path": str(prepared.episodes_path),
         "split": prepared.bench.split,

@@ -164,14 +164,13 @@ class CpuStepper:
     def evaluation(self) -> dict[str, torch.Tensor]:
         """The env's ``evaluate`` dict (habitat-lab metrics of the current state), as fresh torch tensors."""
         s = self.s
-        success = metrics.success(s.d_final, s.stopped if self.stop_action else None) > 0
-        fail = s.stopped & ~success if self.stop_action else np.zeros_like(success)
-        floats = np.concatenate([metrics.spl(success.astype(F32), s.d0, s.path),
-                                 metrics.softspl(s.d_final, s.d0, s.path), s.d_final, s.path, s.collisions,
-                                 s.d0, s.yaw])
-        spl, softspl, dist, path, coll, d0, yaw = torch.from_numpy(floats).split(1)
-        succ, fail = torch.from_numpy(np.concatenate([success, fail])).split(1)
-        goal, episode = torch.from_numpy(np.concatenate([s.goal_idx, s.episode_idx])).split(1)
-        return {"success": succ, "fail": fail, "spl": spl, "softspl": softspl, "distance_to_goal": dist,
-                "path_length": path, "collisions": coll, "geodesic_distance": d0, "goal_index": goal,
-                "episode_index": episode, "positions": torch.from_numpy(s.pos.copy()), "yaw": yaw}
+        d, d0, path, stopped = s.d_final[0], s.d0[0], s.path[0], bool(s.stopped[0])
+        success = bool(metrics.success(d, stopped if self.stop_action else None))
+        fresh = lambda a: torch.from_numpy(a.copy())  # noqa: E731
+        one = lambda v, dtype=F32: torch.from_numpy(np.array([v], dtype=dtype))  # noqa: E731
+        return {"success": one(success, bool), "fail": one(self.stop_action and stopped and not success, bool),
+                "spl": one(metrics.spl(F32(success), d0, path)), "softspl": one(metrics.softspl(d, d0, path)),
+                "distance_to_goal": fresh(s.d_final), "path_length": fresh(s.path),
+                "collisions": fresh(s.collisions), "geodesic_distance": fresh(s.d0),
+                "goal_index": fresh(s.goal_idx), "episode_index": fresh(s.episode_idx),
+                "positions": fresh(s.pos), "yaw": fresh(s.yaw)}

@@ -5,8 +5,8 @@
 - SPL: ``success * l / max(l, p)``, ``l`` the geodesic start-goal distance, ``p`` the path the agent walked.
 - SoftSPL: ``max(0, 1 - d_T / l) * l / max(l, p)``, ``d_T`` the final distance to the goal.
 
-All functions take floats, torch tensors or numpy arrays (elementwise, batched) and return the same kind;
-arrays follow the tensors' float32 arithmetic.
+All functions take floats, torch tensors or numpy arrays / scalars (elementwise, batched) and return the
+same kind; numpy follows the tensors' float32 arithmetic (the CPU env step evaluates on numpy scalars).
 """
 
 from __future__ import annotations
@@ -17,7 +17,11 @@ import numpy as np
 import torch
 
 SUCCESS_DISTANCE = 0.2  # meters, habitat-lab's default success_distance for PointNav
-Number = float | torch.Tensor | np.ndarray
+Number = float | torch.Tensor | np.ndarray | np.floating
+
+
+def _is_numpy(*xs) -> bool:
+    return any(isinstance(x, (np.ndarray, np.floating)) for x in xs)
 
 
 def success(distance_to_goal: Number, stop_called: Number | None = None,
@@ -28,7 +32,7 @@ def success(distance_to_goal: Number, stop_called: Number | None = None,
         if stop_called is not None:
             ok = ok & torch.as_tensor(stop_called, dtype=torch.bool, device=distance_to_goal.device)
         return ok.float()
-    if isinstance(distance_to_goal, np.ndarray):
+    if _is_numpy(distance_to_goal):
         ok = distance_to_goal < np.float32(success_distance)
         if stop_called is not None:
             ok = ok & np.asarray(stop_called, dtype=bool)
@@ -42,7 +46,7 @@ def _ratio(geodesic: Number, path_length: Number) -> Number:
         g = torch.as_tensor(geodesic, dtype=torch.float32)
         p = torch.as_tensor(path_length, dtype=torch.float32, device=g.device)
         return g / torch.maximum(g, p).clamp_min(1e-9)
-    if isinstance(geodesic, np.ndarray) or isinstance(path_length, np.ndarray):
+    if _is_numpy(geodesic, path_length):
         g, p = np.asarray(geodesic, dtype=np.float32), np.asarray(path_length, dtype=np.float32)
         return g / np.maximum(np.maximum(g, p), np.float32(1e-9))
     return float(geodesic) / max(float(geodesic), float(path_length), 1e-9)
@@ -58,7 +62,7 @@ def softspl(distance_to_goal: Number, geodesic: Number, path_length: Number) -> 
     if isinstance(distance_to_goal, torch.Tensor):
         g = torch.as_tensor(geodesic, dtype=torch.float32, device=distance_to_goal.device)
         soft = (1.0 - distance_to_goal / g.clamp_min(1e-9)).clamp_min(0.0)
-    elif isinstance(distance_to_goal, np.ndarray):
+    elif _is_numpy(distance_to_goal):
         g = np.asarray(geodesic, dtype=np.float32)
         soft = np.maximum(np.float32(1.0) - distance_to_goal / np.maximum(g, np.float32(1e-9)), np.float32(0.0))
     else:

@@ -17,6 +17,8 @@ from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, PointNavTLEnv, resolve
 
 METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions",
                "geodesic_distance")
+STEP_INFO_KEYS = ("positions", "yaw", "goal_index", "episode_index", "steps", "done", "next_positions",
+                  "next_episode_index", *METRIC_KEYS)  # what ``step`` reads from each env's info
 ENV_IDS = {"PointNav-v1": PointNavEnv, "PointNavTL-v1": PointNavTLEnv}
 
 
@@ -79,14 +81,12 @@ class PointNavVecEnv:
         """One step of every env; finished envs report ``info["episode"]`` and start a new episode."""
         a = self.check_actions(actions)
         obs_l, rew_l, term_l, trunc_l, info_l = [], [], [], [], []
-        start = 0
-        for env, n in zip(self.envs, self.sizes, strict=True):
-            obs, rew, term, _, info = env.step(a[start:start + n].to(env.device))
-            start += n
-            steps = info["elapsed_steps"].clone()
+        for env, act in zip(self.envs, a.split(self.sizes) if len(self.envs) > 1 else (a,), strict=True):
+            obs, rew, term, _, info = env.step(act.to(env.device))
+            steps = info["elapsed_steps"].float()  # int32 -> a float copy, kept when a reset zeroes the counter
             trunc = (steps >= self.max_episode_steps) & ~term
             done = term | trunc
-            info["steps"] = steps.float()
+            info["steps"] = steps
             info["done"] = done
             if bool(done.any()):
                 idx = torch.nonzero(done).reshape(-1)
@@ -102,13 +102,15 @@ class PointNavVecEnv:
             term_l.append(term)
             trunc_l.append(trunc)
             info_l.append(info)
-        info = _cat(info_l)
+        info = _cat(info_l, STEP_INFO_KEYS)
         done = info["done"]
         out_info = {"positions": info["positions"], "yaw": info["yaw"],
                     "next_positions": info["next_positions"], "episode_index": info["next_episode_index"],
                     "done_mask": done, "goal_index": info["goal_index"]}
         if bool(done.any()):
             out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, "steps", "episode_index")}
+        if len(self.envs) == 1:
+            return obs_l[0], rew_l[0].float(), term_l[0], trunc_l[0], out_info
         return _cat(obs_l), torch.cat(rew_l).float(), torch.cat(term_l), torch.cat(trunc_l), out_info
 
     def close(self) -> None:
@@ -120,10 +122,12 @@ def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     return mask.reshape(-1, *([1] * (like.ndim - 1)))
 
 
-def _cat(dicts: list[dict]) -> dict:
+def _cat(dicts: list[dict], keys: tuple[str, ...] | None = None) -> dict:
+    """Concatenate the tensors of per-env dicts (only ``keys``, when given) along the batch dimension."""
     if len(dicts) == 1:
         return dicts[0]
-    return {k: torch.cat([d[k] for d in dicts]) for k, v in dicts[0].items() if isinstance(v, torch.Tensor)}
+    keys = keys or tuple(k for k, v in dicts[0].items() if isinstance(v, torch.Tensor))
+    return {k: torch.cat([d[k] for d in dicts]) for k in keys}
 
 
 def make_env(scene: str = "quantico-0", episodes=None, split: str = "train", num_envs: int = 1,

@@ -214,3 +214,33 @@ def test_gym_make_registration_and_bad_input(home, episodes, tmp_path):
     other = build_procedural("pleasant", 0, data_root=root)
     with pytest.raises(TaskError, match="is for scene 'quantico-0'"):
         make_env(scene=other.name, episodes=path, data_root=root, sensor_width=SIZE, sensor_height=SIZE)
+
+
+def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
+    """(path, tensor) leaves of nested tuples and dicts of tensors."""
+    if isinstance(tree, torch.Tensor):
+        return [(key, tree)]
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree)
+    return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
+
+
+def test_cpu_scalar_step_matches_the_batched_torch_step(home, episodes):
+    """The CPU fast path (tasks.cpu_step) and the batched torch step (the GPU path) agree bit for bit."""
+    root, bundle = home
+    fast, batched = (make_env(scene=bundle.name, episodes=episodes, data_root=root, sensor_width=SIZE,
+                              sensor_height=SIZE, stop_action=True, seed=0) for _ in range(2))
+    assert fast.envs[0]._cpu is not None
+    batched.envs[0]._cpu = None  # the torch path, as on physx_cuda
+    runs = []
+    for e in (fast, batched):
+        rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached, STOP
+        out = [e.reset(seed=0)]
+        out += [e.step(torch.tensor([0 if rng.random() < 0.7 else int(rng.integers(1, 4))])) for _ in range(200)]
+        e.close()
+        runs.append(out)
+    flat = [[tensors(step) for step in run] for run in runs]
+    for a, b in zip(*flat, strict=True):
+        assert [k for k, _ in a] == [k for k, _ in b]
+        assert all(x.dtype == y.dtype and torch.equal(x, y) for (_, x), (_, y) in zip(a, b, strict=True))
+    finished = [s[4]["episode"] for s in runs[0][1:] if "episode" in s[4]]
+    assert finished and sum(float(m["collisions"][0]) for m in finished) > 0

@@ -11,7 +11,7 @@ from tensordict import TensorDict
 from .errors import CheckpointMismatch
 from .model import PaperRNNModel
 from .runner import read_checkpoint
-from .vecenv import encode_observation
+from .vecenv import DEFAULT_GOAL_ENCODING, encode_observation
 
 
 def actor_from_checkpoint(path: str | Path) -> tuple[PaperRNNModel, dict]:
@@ -34,20 +34,21 @@ def actor_from_checkpoint(path: str | Path) -> tuple[PaperRNNModel, dict]:
 class PolicyAgent:
     """Greedy PPO-LSTM agent over frozen VAE latents."""
 
-    def __init__(self, actor: PaperRNNModel, encoder: Any) -> None:
+    def __init__(self, actor: PaperRNNModel, encoder: Any, goal_encoding: str = DEFAULT_GOAL_ENCODING) -> None:
         self.actor = actor.eval()
         self.encoder = encoder
+        self.goal_encoding = goal_encoding
         self.actor.reset()
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, encoder: Any) -> PolicyAgent:
-        actor, _ = actor_from_checkpoint(path)
-        return cls(actor, encoder)
+        actor, infos = actor_from_checkpoint(path)
+        return cls(actor, encoder, (infos.get("env_cfg") or {}).get("goal_encoding", "polar"))
 
     @torch.no_grad()
     def act(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Most probable action per env, (N,) long."""
-        return self.actor(encode_observation(self.encoder, obs)).reshape(-1).long()
+        return self.actor(encode_observation(self.encoder, obs, self.goal_encoding)).reshape(-1).long()
 
     def reset(self, done_mask: torch.Tensor | None = None) -> None:
         """Zero the LSTM state of finished envs (all envs when ``done_mask`` is None)."""

@@ -24,9 +24,16 @@ PAPER_PPO: dict[str, Any] = {
 }
 
 
-def model_cfg(network: dict[str, Any], num_categories: int | None, obs_normalization: bool = True) -> dict:
+# The input block in front of the trunk (``agents.policy.model.GoalInputs``), not in the paper: obs =
+# [z_rgb, z_depth, goal block]; ``goal_dims`` 4 = (rho, cos phi, sin phi, heading) from NavVecEnv's "cos_sin".
+DEFAULT_INPUTS: dict[str, int] = {"goal_dims": 4, "latent_groups": 0, "goal_embed_dim": 0}
+
+
+def model_cfg(network: dict[str, Any], num_categories: int | None, obs_normalization: bool = True,
+              inputs: dict[str, int] | None = None) -> dict:
     """Config of one PaperRNNModel (an actor when ``num_categories`` is given, else a critic)."""
     cfg: dict[str, Any] = {
+        **{k: int(v) for k, v in (inputs or {}).items()},
         "class_name": MODEL_CLASS,
         "trunk_dims": list(network["trunk_dims"]),
         "hidden_dims": list(network["head_dims"]),
@@ -48,20 +55,23 @@ def train_cfg(
     network: dict[str, Any] | None = None,
     ppo: dict[str, Any] | None = None,
     run_name: str | None = None,
+    inputs: dict[str, int] | None = None,
 ) -> dict:
     """The ``train_cfg`` dict that rsl-rl's ``OnPolicyRunner`` takes.
 
-    ``ppo`` overrides go on top of the paper's values (e.g. ``num_mini_batches``, ``learning_rate``).
+    ``ppo`` overrides go on top of the paper's values (e.g. ``num_mini_batches``, ``learning_rate``);
+    ``inputs`` on top of ``DEFAULT_INPUTS``.
     """
     network = {**PAPER_NETWORK, **(network or {})}
+    inputs = {**DEFAULT_INPUTS, **(inputs or {})}
     algorithm = {"class_name": "PPO", **PAPER_PPO, **copy.deepcopy(ppo or {})}
     return {
         "num_steps_per_env": int(num_steps_per_env),
         "save_interval": int(save_interval),
         "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
         "algorithm": algorithm,
-        "actor": model_cfg(network, num_categories),
-        "critic": model_cfg(network, None),
+        "actor": model_cfg(network, num_categories, inputs=inputs),
+        "critic": model_cfg(network, None, inputs=inputs),
         "logger": "tensorboard",
         "check_for_nan": True,
         "run_name": run_name,
@@ -77,4 +87,5 @@ def model_signature(cfg: dict, obs_dim: int) -> dict[str, Any]:
         "trunk_dims": list(actor["trunk_dims"]),
         "rnn_hidden_dim": int(actor["rnn_hidden_dim"]),
         "head_dims": list(actor["hidden_dims"]),
+        **{k: int(actor.get(k, 0)) for k in DEFAULT_INPUTS},
     }

@@ -9,6 +9,7 @@ trunk (the paper shares one; the rollout and update semantics are otherwise the 
 from __future__ import annotations
 
 import copy
+import math
 
 import torch
 import torch.nn as nn
@@ -17,6 +18,36 @@ from rsl_rl.models.mlp_model import MLPModel
 from rsl_rl.models.rnn_model import _TorchLSTMModel
 from rsl_rl.modules import MLP, RNN, HiddenState
 from tensordict import TensorDict
+
+
+class GoalInputs(nn.Module):
+    """Input block before the trunk, for obs = [latent groups..., goal block (the last ``goal_dims``)].
+
+    ``latent_groups`` > 0 splits the leading ``obs_dim - goal_dims`` (normalised) inputs into that many equal groups
+    and scales each by 1/sqrt(group size), so that a whole latent group carries the variance of one input.
+    ``goal_embed_dim`` > 0 replaces the goal block by Linear(goal_dims, goal_embed_dim)-tanh. Both 0: identity.
+    """
+
+    def __init__(self, obs_dim: int, goal_dims: int = 0, latent_groups: int = 0, goal_embed_dim: int = 0) -> None:
+        super().__init__()
+        n_latent = obs_dim - goal_dims
+        if goal_dims < 0 or n_latent < 0 or (latent_groups > 0 and n_latent % latent_groups):
+            raise ValueError(f"obs_dim {obs_dim} does not split into {latent_groups} latent groups and "
+                             f"{goal_dims} goal inputs")
+        if goal_embed_dim > 0 and goal_dims == 0:
+            raise ValueError("goal_embed_dim needs goal_dims > 0")
+        self.n_latent = n_latent
+        scale = torch.ones(n_latent)
+        if latent_groups > 0:
+            scale /= math.sqrt(n_latent // latent_groups)
+        self.register_buffer("latent_scale", scale)
+        self.goal_embed = (nn.Sequential(nn.Linear(goal_dims, goal_embed_dim), nn.Tanh())
+                           if goal_embed_dim > 0 else nn.Identity())
+        self.out_dim = n_latent + (goal_embed_dim if goal_embed_dim > 0 else goal_dims)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        latent, goal = x[..., : self.n_latent], x[..., self.n_latent:]
+        return torch.cat([latent * self.latent_scale, self.goal_embed(goal)], dim=-1)
 
 
 class PaperRNNModel(RNNModel):
@@ -36,11 +67,16 @@ class PaperRNNModel(RNNModel):
         rnn_hidden_dim: int = 256,
         rnn_num_layers: int = 1,
         trunk_dims: tuple[int, ...] | list[int] = (512, 256),
+        goal_dims: int = 0,
+        latent_groups: int = 0,
+        goal_embed_dim: int = 0,
     ) -> None:
         super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization,
                          distribution_cfg, rnn_type, rnn_hidden_dim, rnn_num_layers)
+        self.inputs = GoalInputs(self.obs_dim, goal_dims, latent_groups, goal_embed_dim)
         trunk_dims = list(trunk_dims)
-        self.trunk = MLP(self.obs_dim, trunk_dims[-1], trunk_dims[:-1], activation, last_activation=activation)
+        self.trunk = MLP(self.inputs.out_dim, trunk_dims[-1], trunk_dims[:-1], activation,
+                         last_activation=activation)
         self.rnn = RNN(trunk_dims[-1], rnn_hidden_dim, rnn_num_layers, rnn_type)
 
     def get_latent(
@@ -48,7 +84,7 @@ class PaperRNNModel(RNNModel):
     ) -> torch.Tensor:
         """Concatenate and normalise the observation groups, apply the trunk, then the LSTM."""
         latent = MLPModel.get_latent(self, obs)
-        latent = self.trunk(latent)
+        latent = self.trunk(self.inputs(latent))
         return self.rnn(latent, masks, hidden_state).squeeze(0)
 
     def as_jit(self) -> nn.Module:
@@ -65,10 +101,11 @@ class _TorchPaperLSTM(_TorchLSTMModel):
 
     def __init__(self, model: PaperRNNModel) -> None:
         super().__init__(model)
+        self.inputs = copy.deepcopy(model.inputs)
         self.trunk = copy.deepcopy(model.trunk)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = self.trunk(self.obs_normalizer(x))
+        x = self.trunk(self.inputs(self.obs_normalizer(x)))
         x, (h, c) = self.rnn(x.unsqueeze(0), (self.hidden_state, self.cell_state))
         self.hidden_state[:] = h
         self.cell_state[:] = c

@@ -97,8 +97,9 @@ class NavRunner(OnPolicyRunner):
         state = self.alg.save()
         state["iter"] = self.current_learning_iteration
         train_state = self.env.training_state() if hasattr(self.env, "training_state") else {}
+        env_cfg = {k: v for k, v in (getattr(self.env, "cfg", None) or {}).items() if k == "goal_encoding"}
         state["infos"] = {"signature": self.signature, "actor_cfg": self.cfg["actor"], "meta": self.meta,
-                          "train_state": train_state,
+                          "train_state": train_state, "env_cfg": env_cfg,
                           **(infos or {})}
         with atomic_file(target, "wb") as fh:
             torch.save(state, fh)

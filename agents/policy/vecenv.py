@@ -15,14 +15,29 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 EMA_ALPHA = 0.05
+# How the pointgoal (rho, phi) reaches the policy: "polar" as the env gives it, "cos_sin" as (rho, cos phi, sin phi)
+# (phi wraps at +-pi, so a goal just behind the agent flips between two extreme raw values).
+GOAL_ENCODINGS = {"polar": 2, "cos_sin": 3}
+DEFAULT_GOAL_ENCODING = "cos_sin"
+
+
+def goal_dims(goal_encoding: str = DEFAULT_GOAL_ENCODING) -> int:
+    """Size of the trailing goal block (pointgoal + heading) of the ``policy`` observation."""
+    if goal_encoding not in GOAL_ENCODINGS:
+        raise ValueError(f"unknown goal encoding {goal_encoding!r}; choose from {', '.join(GOAL_ENCODINGS)}")
+    return GOAL_ENCODINGS[goal_encoding] + 1
 
 
 @torch.no_grad()
-def encode_observation(encoder: Any, obs: dict[str, torch.Tensor]) -> TensorDict:
+def encode_observation(encoder: Any, obs: dict[str, torch.Tensor],
+                       goal_encoding: str = DEFAULT_GOAL_ENCODING) -> TensorDict:
     """Raw PointNav observations -> TensorDict ``policy`` = concat(z_rgb, z_depth, pointgoal, heading)."""
     n = obs["pointgoal"].shape[0]
+    goal_dims(goal_encoding)
     z_rgb, z_depth = encoder.encode(obs["rgb"], obs["depth"])
     pointgoal = obs["pointgoal"].float().cpu().reshape(n, -1)
+    if goal_encoding == "cos_sin":
+        pointgoal = torch.stack([pointgoal[:, 0], pointgoal[:, 1].cos(), pointgoal[:, 1].sin()], dim=-1)
     heading = obs["heading"].float().cpu().reshape(n, -1)
     policy = torch.cat([z_rgb.float().cpu(), z_depth.float().cpu(), pointgoal, heading], dim=-1)
     return TensorDict({"policy": policy}, batch_size=[n])
@@ -39,7 +54,10 @@ class NavVecEnv(VecEnv):
     """Adapter: ``env`` is a ``tasks.make_env`` env, ``encoder`` a frozen ``TwinEncoder``."""
 
     def __init__(self, env: Any, encoder: Any, curriculum: Any = None, max_episode_length: int = 500,
-                 on_step: Callable[[NavVecEnv], None] | None = None, seed: int | None = 0) -> None:
+                 on_step: Callable[[NavVecEnv], None] | None = None, seed: int | None = 0,
+                 goal_encoding: str = DEFAULT_GOAL_ENCODING) -> None:
+        goal_dims(goal_encoding)
+        self.goal_encoding = goal_encoding
         self.env = env
         self.encoder = encoder
         self.curriculum = curriculum
@@ -49,7 +67,8 @@ class NavVecEnv(VecEnv):
         self.num_categories = int(env.num_actions)
         self.max_episode_length = max_episode_length
         self.device = "cpu"
-        self.cfg = {"num_envs": self.num_envs, "num_categories": self.num_categories}
+        self.cfg = {"num_envs": self.num_envs, "num_categories": self.num_categories,
+                    "goal_encoding": goal_encoding}
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.total_steps = 0
         self.total_episodes = 0
@@ -62,7 +81,7 @@ class NavVecEnv(VecEnv):
     # -- observations ---------------------------------------------------------------------------------------------
     def encode(self, obs: dict[str, torch.Tensor]) -> TensorDict:
         """Raw env observations -> TensorDict with the ``policy`` group."""
-        return encode_observation(self.encoder, obs)
+        return encode_observation(self.encoder, obs, self.goal_encoding)
 
     def get_observations(self) -> TensorDict:
         return self._obs

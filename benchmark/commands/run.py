@@ -31,4 +31,8 @@ def handle(args: argparse.Namespace) -> int:
     secs = metrics["seconds"]["total"]
     print(f"test SPL {test.get('spl', 0.0):.3f}  success {test.get('success', 0.0):.3f}  "
           f"({int(test['episodes'])} episodes, {secs / 60:.1f} min)  run: {metrics['run_dir']}")
+    board = metrics.get("leaderboard")
+    if board:
+        print(f"leaderboard {board['benchmark']}: {board['status']} ({board['entries']} entries; "
+              f"see `benchmark leaderboard --benchmark {board['benchmark']}`)")
     return 0

@@ -1,0 +1,65 @@
+"""Record a finished run on the leaderboard: its manifest, its entry and the baselines beside it."""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from leaderboard import EvalLimits, Manifest, Store, leaderboard, submit, submit_baselines
+from leaderboard.benchmarks import get_benchmark
+
+TASK_BENCHMARKS = {"pointnav": "pointnav-quantico-v1", "pointnav_tl": "pointnav-tl-pleasant-v1"}
+
+
+def code_version() -> str:
+    try:
+        return f"astar-nav-bench {version('astar-nav-bench')}"
+    except PackageNotFoundError:
+        return "astar-nav-bench (source tree)"
+
+
+def benchmark_for(task: str, scene: str) -> str | None:
+    """The leaderboard benchmark a run of ``task`` on ``scene`` counts for (None for custom scenes)."""
+    name = TASK_BENCHMARKS.get(task)
+    return name if name and get_benchmark(name).scene == scene else None
+
+
+def test_episodes_path(task: str, scene: str, root: Path) -> Path | None:
+    """The benchmark's held-out episode file (created and recorded on first use), or None."""
+    from leaderboard import prepare_benchmark
+
+    name = benchmark_for(task, scene)
+    if name is None:
+        return None
+    with Store.open(root) as store:
+        return prepare_benchmark(name, store, root).episodes_path
+
+
+def write_manifest(run_dir: Path, cfg: dict[str, Any], checkpoint: Path, vae: Path, steps: int,
+                   wall_s: float, use_mu: bool) -> Manifest:
+    """``<run>/manifest.json``: what the leaderboard needs to evaluate the run's policy."""
+    preset = cfg["preset"]
+    manifest = Manifest(
+        agent_kind="policy", preset=preset["name"], vae=str(vae), curriculum=cfg["curriculum"],
+        training_steps=int(steps), wall_time_s=float(wall_s), seed=int(cfg["seed"]), code_version=code_version(),
+        sensor_width=int(preset["sensor"]), sensor_height=int(preset["sensor"]),
+        checkpoint=str(Path(checkpoint).relative_to(run_dir)),
+        artifacts={"training_curve": "training_curve.png", "trajectories": "trajectories.png"},
+        extra={"use_mu": bool(use_mu), "task": cfg["task"], "scene": cfg["scene"]},
+    )
+    manifest.save(run_dir / "manifest.json")
+    return manifest
+
+
+def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) -> dict[str, Any] | None:
+    """Submit the run and the random / A* oracle baselines on the same ``episodes`` held-out episodes."""
+    bench = benchmark_for(cfg["task"], cfg["scene"])
+    if bench is None:
+        return None
+    limits = EvalLimits(max_episodes=episodes)
+    outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
+    submit_baselines(bench, root, limits=limits, sensor_size=int(cfg["preset"]["sensor"]))
+    with Store.open(root) as store:
+        rows = leaderboard(store, bench)
+    return {"benchmark": bench, "status": outcome.status, "entries": len(rows)}
