@@ -27,7 +27,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {
         "sensor": 32,
         "vae_preset": "cpu",
-        "vae_overrides": {"iterations": 40, "points": 16, "checkpoint_every": 40},
+        "vae_overrides": {"iterations": 40, "points": 16, "checkpoint_every": 40, "width": 32},
         "vae_name": "smoke",
         "train_episodes": 64,
         "test_episodes": 2,

@@ -68,7 +68,10 @@ def prepare_vae(bundle: SceneBundle, preset: dict[str, Any]) -> tuple[Path, Twin
         cfg = make_config(preset["vae_preset"], **preset["vae_overrides"])
         collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
         train_vae(bundle, cfg, out=path)
-    encoder = TwinEncoder.load(path, preset=preset["vae_preset"], use_mu=preset.get("policy_use_mu"))
+    encoder = TwinEncoder.load(path, use_mu=preset.get("policy_use_mu"))
+    if int(encoder.config.width) != int(preset["sensor"]):
+        raise AstarNavError(f"VAE {path} encodes {encoder.config.width}px views but preset {preset['name']!r} "
+                            f"renders {preset['sensor']}px: delete it or pick the matching preset")
     if encoder.config.scene_sha256 and encoder.config.scene_sha256 != bundle.sha256:
         raise AstarNavError(f"VAE {path} was trained on another scene (sha256 {encoder.config.scene_sha256[:12]}, "
                             f"scene {bundle.name!r} is {bundle.sha256[:12]})")

@@ -3,8 +3,8 @@
 Habitat semantics: MOVE_FORWARD 0.25 m, TURN_LEFT / TURN_RIGHT 10 deg, STOP with ``stop_action=True``
 (otherwise the episode succeeds as soon as the agent is within 0.2 m of the final goal), 500 steps.
 All state is batched in torch over ``num_envs`` so the ManiSkill GPU backend works. On the CPU backend
-(one env per instance) ``cpu_step.NumpyStepper`` runs the same arithmetic in numpy on views of those
-tensors (bit-identical results), because torch's per-op cost dominates a batch of one.
+(one env per instance) ``cpu_step.CpuStepper`` runs the same arithmetic on float32 scalars through numpy
+views of those tensors (bit-identical results), because torch's per-op cost dominates a batch of one.
 No physics step is taken: nothing in the scene is dynamic and the body is moved kinematically.
 """
 

@@ -27,6 +27,7 @@ def one_torch_thread():
 
 
 SMALL_NET = {"trunk_dims": [32, 32], "rnn_hidden_dim": 32, "head_dims": [32]}
+CORRIDOR_INPUTS = {"goal_dims": 2, "latent_groups": 0, "goal_embed_dim": 0}  # the corridor obs is all "goal"
 
 
 class Corridor(VecEnv):
@@ -69,9 +70,9 @@ class Corridor(VecEnv):
         self.restored = state
 
 
-def quiet_runner(env: VecEnv, run_dir, network=None, **kw) -> NavRunner:
+def quiet_runner(env: VecEnv, run_dir, network=None, inputs=CORRIDOR_INPUTS, **kw) -> NavRunner:
     cfg = train_cfg(3, num_steps_per_env=16, save_interval=5, network=network or SMALL_NET,
-                    ppo={"num_mini_batches": 4, "learning_rate": 3e-3})
+                    ppo={"num_mini_batches": 4, "learning_rate": 3e-3}, inputs=inputs)
     with contextlib.redirect_stdout(io.StringIO()):
         return NavRunner(env, cfg, run_dir, **kw)
 
@@ -126,6 +127,31 @@ def test_paper_network_shape(tmp_path):
     expected = actor(obs)[:1]
     jit = torch.jit.script(actor.as_jit())
     assert torch.equal(jit(obs["policy"][:1]), expected)
+
+
+def test_goal_inputs_balance_embed_and_export():
+    from agents.policy.model import GoalInputs
+
+    x = torch.randn(8192, 2 * 64 + 4)
+    balanced = GoalInputs(132, goal_dims=4, latent_groups=2)
+    y = balanced(x)
+    assert balanced.out_dim == 132 and torch.equal(y[:, 128:], x[:, 128:])  # the goal block is untouched
+    for group in (y[:, :64], y[:, 64:128]):  # each latent group carries the variance of one input
+        assert abs(float(group.var(0).sum()) - 1.0) < 0.1
+    embedded = GoalInputs(132, goal_dims=4, goal_embed_dim=32)
+    z = embedded(x)
+    assert embedded.out_dim == 160 and torch.equal(z[:, :128], x[:, :128]) and z[:, 128:].abs().max() < 1
+    with pytest.raises(ValueError, match="latent groups"):
+        GoalInputs(131, goal_dims=4, latent_groups=2)
+    # an embedded goal block keeps TorchScript export exact
+    env = Corridor(num_envs=4)
+    runner = quiet_runner(env, None, inputs={"goal_dims": 2, "latent_groups": 0, "goal_embed_dim": 8})
+    actor = runner.alg.actor
+    assert actor.trunk[0].in_features == 8
+    obs = env.get_observations()
+    actor.reset()
+    expected = actor(obs)[:1]
+    assert torch.equal(torch.jit.script(actor.as_jit())(obs["policy"][:1]), expected)
 
 
 def test_ppo_learns_corridor_and_resumes(tmp_path):
@@ -200,12 +226,15 @@ def test_vecenv_renders_encodes_and_drives_curriculum(home, tmp_path):
     vec, curriculum = rendered_vec(home)
     obs = vec.get_observations()["policy"]
     nz = vec.encoder.nz
-    assert obs.shape == (2, 2 * nz + 3) and torch.isfinite(obs).all()
+    assert obs.shape == (2, 2 * nz + 4) and torch.isfinite(obs).all()  # z_rgb, z_depth, rho, cos, sin, heading
+    goal = obs[:, 2 * nz:2 * nz + 3]
+    assert torch.allclose(goal[:, 1] ** 2 + goal[:, 2] ** 2, torch.ones(2), atol=1e-5)
     oracle = OracleAgent(vec.env.navmap)
     raw_first = None
     logs, latents = [], [obs[:, :nz].clone()]
     for _ in range(400):
-        raw_obs = {"pointgoal": vec.get_observations()["policy"][:, 2 * nz:2 * nz + 2]}
+        rho, cos, sin = vec.get_observations()["policy"][:, 2 * nz:2 * nz + 3].T
+        raw_obs = {"pointgoal": torch.stack([rho, torch.atan2(sin, cos)], -1)}
         raw_first = raw_obs if raw_first is None else raw_first
         actions = oracle.act(with_pose(raw_obs, vec.last_info)).float()[:, None]
         td, reward, dones, extras = vec.step(actions)
@@ -222,10 +251,10 @@ def test_vecenv_renders_encodes_and_drives_curriculum(home, tmp_path):
     assert sum(float(log["Episode/success"].sum()) for log in logs) >= 1  # the oracle reaches its goals
 
     # curriculum state and counters travel in the runner's checkpoints
-    runner = quiet_runner(vec, tmp_path)
+    runner = quiet_runner(vec, tmp_path, inputs=None)  # the default input block over the real observation
     runner.save(str(tmp_path / "model_3.pt"))
     vec2, curriculum2 = rendered_vec(home)
-    resumed = quiet_runner(vec2, tmp_path)
+    resumed = quiet_runner(vec2, tmp_path, inputs=None)
     resumed.load(tmp_path / "checkpoints" / "model_3.pt")
     assert resumed.current_learning_iteration == 1
     assert curriculum2.state_dict() == curriculum.state_dict()
