@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from rich.console import Console
 from rich.table import Table
 
+from benchmark.console import console
 from leaderboard import LeaderboardError, confidence_interval, evaluate, load_submission, prepare_benchmark
 from leaderboard.store import METRICS, Store
 from scene_import.atomic import write_json
@@ -29,7 +29,7 @@ def handler(args: argparse.Namespace) -> int:
     for m in METRICS:
         est = confidence_interval([e[m] for e in result.episodes])
         table.add_row(m, f"{est.mean:.3f}", f"[{est.low:.3f}, {est.high:.3f}]")
-    Console().print(table)
+    console().print(table)
     if args.json:
         write_json(
             args.json,

@@ -5,15 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rich.console import Console
-
+from benchmark.console import console as make_console
 from leaderboard import Store, benchmark_names, build_site, leaderboard, rich_table
 from leaderboard.store import default_db_path
 
 
 def handler(args: argparse.Namespace) -> int:
     path = Path(args.db) if args.db else default_db_path(args.data_root)
-    console = Console()
+    console = make_console()
     if not path.exists():
         console.print(f"no leaderboard yet at {path}: submit with `benchmark submit RUN --name NAME`")
         return 0

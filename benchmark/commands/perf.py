@@ -61,13 +61,14 @@ def cmd_perf(args: argparse.Namespace) -> int:
         for line in table:
             print("| " + " | ".join(line) + " |")
         return 0
-    from rich.console import Console
     from rich.table import Table
+
+    from benchmark.console import console
 
     t = Table(title="astar-nav-bench perf (one run, this machine)")
     for h in header:
         t.add_column(h, justify="right" if h in ("value", "ratio") else "left")
     for line in table:
         t.add_row(*line)
-    Console().print(t)
+    console().print(t)
     return 0

@@ -110,8 +110,9 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from rich.console import Console
     from rich.table import Table
+
+    from benchmark.console import console
 
     folder = scenes_dir(args.data_root)
     names = list_scene_names(folder)
@@ -139,5 +140,5 @@ def cmd_list(args: argparse.Namespace) -> int:
             f"{hi[0] - lo[0]:.1f} x {hi[1] - lo[1]:.1f}",
             str(m["navmap"]["islands"]),
         )
-    Console().print(table)
+    console().print(table)
     return 0
