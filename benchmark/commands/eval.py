@@ -11,7 +11,7 @@ from leaderboard import LeaderboardError, confidence_interval, evaluate, load_su
 from leaderboard.store import METRICS, Store
 from scene_import.atomic import write_json
 
-from .submit import add_eval_options, limits_from
+from .submit import add_eval_options, add_target_argument, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -51,11 +51,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="evaluate a run or checkpoint on a benchmark (no recording)",
         description=__doc__,
     )
-    p.add_argument(
-        "target",
-        metavar="RUN_OR_CHECKPOINT",
-        help="a run folder (with manifest.json), a checkpoint (.pt/.safetensors) or a manifest .json",
-    )
+    add_target_argument(p)
     add_eval_options(p)
     p.add_argument(
         "--episodes", type=int, default=None, metavar="N", help="play only the first N test episodes"

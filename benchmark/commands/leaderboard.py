@@ -9,6 +9,8 @@ from benchmark.console import console as make_console
 from leaderboard import Store, benchmark_names, build_site, leaderboard, rich_table
 from leaderboard.store import default_db_path
 
+from .submit import add_db_option
+
 
 def handler(args: argparse.Namespace) -> int:
     path = Path(args.db) if args.db else default_db_path(args.data_root)
@@ -43,12 +45,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--benchmark", default=None, choices=benchmark_names(), help="one benchmark (default: all)"
     )
-    p.add_argument(
-        "--db",
-        default=None,
-        metavar="FILE",
-        help="leaderboard database (default <data-root>/leaderboard.sqlite)",
-    )
+    add_db_option(p)
     p.add_argument(
         "--html",
         default=None,

@@ -7,6 +7,25 @@ import argparse
 from leaderboard import DEFAULT_BENCHMARK, EvalLimits, benchmark_names, submit
 
 
+def add_db_option(p: argparse.ArgumentParser) -> None:
+    """``--db FILE``: the leaderboard database."""
+    p.add_argument(
+        "--db",
+        default=None,
+        metavar="FILE",
+        help="leaderboard database (default <data-root>/leaderboard.sqlite)",
+    )
+
+
+def add_target_argument(p: argparse.ArgumentParser) -> None:
+    """The positional submission: a run folder, a checkpoint or a manifest."""
+    p.add_argument(
+        "target",
+        metavar="RUN_OR_CHECKPOINT",
+        help="a run folder (with manifest.json), a checkpoint (.pt/.safetensors) or a manifest .json",
+    )
+
+
 def add_eval_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``submit`` and ``eval``."""
     p.add_argument(
@@ -21,12 +40,7 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
         metavar="JSON",
         help="manifest of a bare checkpoint (default: X.json beside X.pt)",
     )
-    p.add_argument(
-        "--db",
-        default=None,
-        metavar="FILE",
-        help="leaderboard database (default <data-root>/leaderboard.sqlite)",
-    )
+    add_db_option(p)
     p.add_argument(
         "--episode-timeout",
         type=float,
@@ -73,11 +87,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="evaluate a run or checkpoint and add it to the leaderboard",
         description=__doc__,
     )
-    p.add_argument(
-        "target",
-        metavar="RUN_OR_CHECKPOINT",
-        help="a run folder (with manifest.json), a checkpoint (.pt/.safetensors) or a manifest .json",
-    )
+    add_target_argument(p)
     p.add_argument("--name", required=True, help="entry name on the leaderboard (one checkpoint per name)")
     add_eval_options(p)
     p.set_defaults(func=handler)
