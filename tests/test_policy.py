@@ -11,6 +11,7 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from agents.policy.agent import PolicyAgent
 from agents.policy.config import train_cfg
 from agents.policy.distribution import CategoricalDistribution
 from agents.policy.errors import CheckpointMismatch, TrainingDiverged
@@ -259,6 +260,8 @@ def test_vecenv_renders_encodes_and_drives_curriculum(home, tmp_path):
     assert resumed.current_learning_iteration == 1
     assert curriculum2.state_dict() == curriculum.state_dict()
     assert vec2.total_episodes == vec.total_episodes and len(vec2.history) == len(vec.history)
+    agent = PolicyAgent.from_checkpoint(tmp_path / "checkpoints" / "model_3.pt", vec.encoder)
+    assert agent.goal_encoding == "cos_sin"  # the checkpoint says how its goal input was encoded
     vec.close()
     vec2.close()
 

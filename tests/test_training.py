@@ -1,5 +1,9 @@
 """Training tests on real rendering: PPO-LSTM beats the random agent on short PointNav episodes (slow), and a
-resumed run continues the iteration count and the curriculum stage."""
+resumed run continues the iteration count and the curriculum stage.
+
+The learning test reads 256 VAE latents plus (rho, cos phi, sin phi, heading); with the raw (rho, phi) it stayed
+at greedy 0.00 vs random 0.06 after 20k steps, with cos/sin it reaches ~0.8.
+"""
 
 from __future__ import annotations
 
@@ -105,8 +109,6 @@ def greedy_success(home, agent, episodes, seed: int = 0) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not met yet: 20k steps on 1-4 m episodes give 3% train success and greedy "
-                   "0.00 vs random 0.06 with the paper's 259-dim latent input (learns only with the latents zeroed)")
 def test_ppo_lstm_beats_random_on_short_episodes(home):
     from curricula import make_curriculum
 

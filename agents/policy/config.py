@@ -24,9 +24,12 @@ PAPER_PPO: dict[str, Any] = {
 }
 
 
-# The input block in front of the trunk (``agents.policy.model.GoalInputs``), not in the paper: obs =
-# [z_rgb, z_depth, goal block]; ``goal_dims`` 4 = (rho, cos phi, sin phi, heading) from NavVecEnv's "cos_sin".
-DEFAULT_INPUTS: dict[str, int] = {"goal_dims": 4, "latent_groups": 0, "goal_embed_dim": 0}
+# The input block in front of the trunk (``agents.policy.model.GoalInputs``), a deviation from the paper: obs =
+# [z_rgb, z_depth, goal block], ``goal_dims`` 4 = (rho, cos phi, sin phi, heading) from NavVecEnv's "cos_sin";
+# ``goal_embed_dim`` 32: the goal block goes through its own Linear(4, 32)-tanh and is concatenated with the
+# latents before FC512 (as Habitat's baselines embed the goal), so 256 unit-variance latents do not drown 4 goal
+# inputs. ``latent_groups`` (scale each latent group by 1/sqrt(Nz)) is available, off: see benchmark.presets.
+DEFAULT_INPUTS: dict[str, int] = {"goal_dims": 4, "latent_groups": 0, "goal_embed_dim": 32}
 
 
 def model_cfg(network: dict[str, Any], num_categories: int | None, obs_normalization: bool = True,

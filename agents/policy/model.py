@@ -3,7 +3,9 @@
 rsl-rl's ``RNNModel`` feeds observations straight into the LSTM; the paper puts two tanh layers before it.
 ``PaperRNNModel`` adds that trunk and keeps everything else (hidden-state handling, recurrent mini-batches,
 normalisation, distribution) as rsl-rl does it. rsl-rl builds actor and critic as two models, so each has its own
-trunk (the paper shares one; the rollout and update semantics are otherwise the same).
+trunk (the paper shares one; the rollout and update semantics are otherwise the same). ``GoalInputs`` (identity
+by default) sits between rsl-rl's observation normaliser and the trunk: optional latent-group balancing and goal
+embedding, which are not in the paper.
 """
 
 from __future__ import annotations

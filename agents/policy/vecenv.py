@@ -1,6 +1,8 @@
 """rsl-rl VecEnv over a batched PointNav env: frozen-VAE latents in, curriculum driven by finished episodes.
 
-Policy observation group ``policy`` = concat(z_rgb, z_depth, pointgoal, heading). Actions arrive from rsl-rl
+Policy observation group ``policy`` = concat(z_rgb, z_depth, goal, heading), goal = (rho, cos phi, sin phi) by
+default (as Habitat's PointNav baselines feed it; ``goal_encoding="polar"`` gives the env's raw (rho, phi), which
+PPO failed to learn from at small step budgets: see ``benchmark.presets``). Actions arrive from rsl-rl
 as float indices (N, 1). Finished training episodes are reported to the curriculum (``episode_done``), their
 success/SPL go to ``extras["log"]`` (TensorBoard through rsl-rl's logger) and to ``history`` (the training curve).
 """

@@ -48,7 +48,7 @@ def cmd_perf(args: argparse.Namespace) -> int:
             s,
             r["what"],
             r.get("size", ""),
-            fmt(r["value"]),
+            fmt(r["value"], 2 if r["unit"] == "x" else 1),
             r["unit"],
             fmt(r.get("ratio"), 2),
             r.get("target", ""),
