@@ -40,13 +40,7 @@ POINTS = 20
 ITERATIONS = 200
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """The 2-core machine is shared: one torch thread avoids spin-waiting against the other jobs."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

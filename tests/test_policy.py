@@ -17,14 +17,7 @@ from agents.policy.distribution import CategoricalDistribution
 from agents.policy.errors import CheckpointMismatch, TrainingDiverged
 from agents.policy.runner import NavRunner, latest_checkpoint
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """The 2-core machine is shared: one torch thread avoids spin-waiting against the other jobs."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 SMALL_NET = {"trunk_dims": [32, 32], "rnn_hidden_dim": 32, "head_dims": [32]}

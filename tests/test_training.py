@@ -22,13 +22,7 @@ from benchmark.presets import get_preset
 SENSOR = 32
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """The 2-core machine is shared: one torch thread leaves the other core to the renderer."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
