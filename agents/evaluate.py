@@ -37,13 +37,11 @@ def with_pose(obs: dict[str, torch.Tensor], info: dict[str, Any]) -> dict[str, t
     return out
 
 
-def _goal_xy(obs: dict[str, torch.Tensor], info: dict[str, Any], k: int) -> list[float] | None:
-    if "positions" not in info or "yaw" not in info:
+def _goal_xy(env: Any, info: dict[str, Any], k: int) -> list[float] | None:
+    """The final goal of the episode env ``k`` plays next (after a reset or an auto-reset)."""
+    if "episode_index" not in info:
         return None
-    x, y = info.get("next_positions", info["positions"])[k].tolist()[:2]
-    yaw = float(info["yaw"].reshape(-1)[k])
-    rho, phi = obs["pointgoal"][k].tolist()[:2]
-    return [x + rho * math.cos(yaw + phi), y + rho * math.sin(yaw + phi)]
+    return [float(v) for v in env.episodes[int(info["episode_index"][k])].goal_xy[:2]]
 
 
 def evaluate(env: Any, agent: Any, n_episodes: int | None = None, seed: int = 0, progress: bool = True,
@@ -61,7 +59,7 @@ def evaluate(env: Any, agent: Any, n_episodes: int | None = None, seed: int = 0,
     obs, info = env.reset(seed=seed)
     agent.reset(None)
     paths: list[list[list[float]]] = [[] for _ in range(n)]
-    goals = [_goal_xy(obs, info, k) for k in range(n)]
+    goals = [_goal_xy(env, info, k) for k in range(n)]
     bar = tqdm(total=quota * n, desc=desc, unit="ep", disable=not progress, leave=False)
     while (done_count < quota).any():
         if "positions" in info:
@@ -83,7 +81,7 @@ def evaluate(env: Any, agent: Any, n_episodes: int | None = None, seed: int = 0,
                     bar.update(1)
                 done_count[k] += 1
                 paths[k] = []
-                goals[k] = _goal_xy(obs, info, k)
+                goals[k] = _goal_xy(env, info, k)
         agent.reset(done)
     bar.close()
     return result
