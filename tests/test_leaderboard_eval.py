@@ -75,7 +75,7 @@ class CrashingAgent:
         return torch.zeros(1, dtype=torch.long)
 
     def reset(self, done_mask) -> None:
-        pass
+        """Stateless."""
 
 
 class NaNAgent(CrashingAgent):
