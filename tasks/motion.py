@@ -2,7 +2,7 @@
 
 A forward move samples its segment on the free cells; a blocked move slides along x or y (as on a
 navmesh, walls here are axis-aligned) or stays, and counts a collision either way.
-The CPU backend steps one env with the same arithmetic on float32 scalars (``tasks.cpu_step``).
+``tasks.nav_core.NavCore`` holds the batched state that these functions step.
 """
 
 from __future__ import annotations
@@ -119,13 +119,14 @@ class FieldStack:
         self.fields[env, :k] = torch.as_tensor(np.stack(fields), dtype=torch.float32, device=self.nav.device)
         self.goals[env, :k] = torch.as_tensor(goals, dtype=torch.float32, device=self.nav.device)
 
-    def distance(self, pos: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
+    def distance(self, pos: torch.Tensor, goal_idx: torch.Tensor, env: torch.Tensor | None = None) -> torch.Tensor:
         """Geodesic distance from each env's position (N, 2) to its goals ``goal_idx`` ((N,) or (N, M)).
 
-        Same rule as ``scene_import.DistanceField``: straight line within 1.5 cells of the goal.
+        ``env`` (N,): the envs the rows belong to (default: all, in order). Same rule as
+        ``scene_import.DistanceField``: straight line within 1.5 cells of the goal.
         """
         i, j, ok = self.nav.cells(pos)
-        env = torch.arange(pos.shape[0], device=pos.device)
+        env = torch.arange(pos.shape[0], device=pos.device) if env is None else env
         if goal_idx.ndim == 2:
             env, i, j, ok = env[:, None], i[:, None], j[:, None], ok[:, None]
         d = self.fields[env, goal_idx, i, j]

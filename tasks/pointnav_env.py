@@ -2,15 +2,12 @@
 
 Habitat semantics: MOVE_FORWARD 0.25 m, TURN_LEFT / TURN_RIGHT 10 deg, STOP with ``stop_action=True``
 (otherwise the episode succeeds as soon as the agent is within 0.2 m of the final goal), 500 steps.
-All state is batched in torch over ``num_envs`` so the ManiSkill GPU backend works. On the CPU backend
-(one env per instance) ``cpu_step.CpuStepper`` runs the same arithmetic on float32 scalars through numpy
-views of those tensors (bit-identical results), because torch's per-op cost dominates a batch of one.
-No physics step is taken: nothing in the scene is dynamic and the body is moved kinematically.
+All state is batched in torch over ``num_envs`` (``tasks.nav_core.NavCore``, the one step implementation
+for the CPU and GPU backends and the cached training env). No physics step is taken: nothing in the scene is
+dynamic and the body is moved kinematically.
 """
 
 from __future__ import annotations
-
-from collections import OrderedDict
 
 import gymnasium as gym
 import numpy as np
@@ -22,21 +19,18 @@ from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import SimConfig
 
-from scene_import import DistanceField, SceneBundle
+from scene_import import SceneBundle
 from scene_import.maniskill_scene import BundleSceneBuilder
 from scene_import.render_device import require_render_device
 from scene_import.sapien_scene import CAMERA_FOV_DEG, CAMERA_HEIGHT, MAX_DEPTH, picture_to_frame
 
-from . import metrics
-from .cpu_step import STATE_KEYS, CpuStepper
 from .episodes import Episode, default_episodes_path, load_episodes, make_episodes
 from .errors import TaskError
-from .goals import FinalGoalProvider, GoalProvider, checked_goal_sequence
-from .motion import STOP, FieldStack, TorchNavMap, move
+from .goals import FinalGoalProvider, GoalProvider
+from .nav_core import SLACK_REWARD, SUCCESS_REWARD, NavCore
 
 MAX_EPISODE_STEPS = 500
-SLACK_REWARD = -0.01
-SUCCESS_REWARD = 10.0
+__all__ = ["MAX_EPISODE_STEPS", "SLACK_REWARD", "SUCCESS_REWARD", "PointNavEnv", "PointNavTLEnv"]
 DEFAULT_EPISODES = 500  # episodes sampled in memory when a split has no file yet
 FIELD_CACHE = 128  # distance fields kept across episodes (keyed by goal cell)
 
@@ -78,7 +72,6 @@ class PointNavEnv(BaseEnv):
         self.num_actions = 4 if self.stop_action else 3
         self.sensor_size = (int(sensor_width), int(sensor_height))
         self._pick_rng = np.random.default_rng(episode_seed)
-        self._field_cache: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
         super().__init__(*args, robot_uids="none", **kwargs)
         self.single_action_space = gym.spaces.Discrete(self.num_actions)
         self._orig_single_action_space = self.single_action_space
@@ -111,22 +104,8 @@ class PointNavEnv(BaseEnv):
         builder.add_sphere_collision(radius=0.05)
         builder.initial_pose = sapien.Pose([*self.navmap.cell_to_world(np.zeros(2)), self._eye_z])
         self.body = builder.build_kinematic(name="agent-body")
-        self._nav = TorchNavMap(self.navmap, self.device)
-        n = self.num_envs
-        self._fields = FieldStack(self._nav, n)
-        zeros = lambda dtype=torch.float32: torch.zeros(n, dtype=dtype, device=self.device)  # noqa: E731
-        self._pos = torch.zeros((n, 2), device=self.device)
-        self._yaw, self._d0, self._prev_d = zeros(), zeros(), zeros()
-        self._path, self._collisions, self._reward = zeros(), zeros(), zeros()
-        self._goal_idx, self._n_goals = zeros(torch.long), zeros(torch.long)
-        self._episode_idx = zeros(torch.long)
-        self._stopped = zeros(torch.bool)
-        self._d_final = zeros()
-        self._all_envs = torch.arange(n, device=self.device)
-        self._cpu: CpuStepper | None = None  # the CPU backend holds one env: step it on scalars
-        if self.device.type == "cpu" and n == 1:
-            self._cpu = CpuStepper(self._nav, self._fields, {k: getattr(self, f"_{k}") for k in STATE_KEYS},
-                                     self.stop_action, self._eye_z, SLACK_REWARD, SUCCESS_REWARD)
+        self.core = NavCore(self.navmap, self.num_envs, self.device, self.stop_action, FIELD_CACHE)
+        self._all_envs = torch.arange(self.num_envs, device=self.device)
 
     def _load_lighting(self, options: dict) -> None:
         """The scene builder already added the bundle's lights."""
@@ -139,22 +118,19 @@ class PointNavEnv(BaseEnv):
         return {}
 
     def get_state_dict(self) -> dict:
-        return self.scene.get_sim_state()
+        """Physics state plus the agents' navigation state (pose, goals, counters)."""
+        return {"sim": self.scene.get_sim_state(), "nav": self.core.state_dict()}
+
+    def set_state_dict(self, state: dict) -> None:
+        self.scene.set_sim_state(state["sim"])
+        self.core.load_state_dict(state["nav"])
+        self._set_body_pose(self._all_envs)
 
     # ---------------------------------------------------------------- episodes
     def reset(self, seed=None, options=None):
         if seed is not None:
             self._pick_rng = np.random.default_rng(int(np.atleast_1d(seed)[0]))
         return super().reset(seed=seed, options=options)
-
-    def _distance_field(self, goal_xy: np.ndarray) -> np.ndarray:
-        key = tuple(int(v) for v in self.navmap.world_to_cell(goal_xy))
-        if key not in self._field_cache:
-            self._field_cache[key] = DistanceField(self.navmap, goal_xy).field
-            if len(self._field_cache) > FIELD_CACHE:
-                self._field_cache.popitem(last=False)
-        self._field_cache.move_to_end(key)
-        return self._field_cache[key]
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
         idx = [int(i) for i in env_idx.tolist()]
@@ -163,38 +139,20 @@ class PointNavEnv(BaseEnv):
             chosen = self._pick_rng.integers(0, len(self.episodes), size=len(idx)).tolist()
         if len(chosen) != len(idx):
             raise TaskError(f"episode_index has {len(chosen)} entries for {len(idx)} envs being reset")
-        for env, k in zip(idx, chosen, strict=True):
+        for k in chosen:
             if not 0 <= int(k) < len(self.episodes):
                 raise TaskError(f"episode index {k} out of range (0..{len(self.episodes) - 1})")
-            ep = self.episodes[int(k)]
-            goals = checked_goal_sequence(self.goal_provider, ep.start_xy, ep.goal_xy)
-            goals = np.concatenate([self._nav.snap(goals[:-1]), goals[-1:]])
-            self._fields.set(env, goals, [self._distance_field(g) for g in goals])
-            self._n_goals[env] = len(goals)
-            self._episode_idx[env] = int(k)
-            self._pos[env] = torch.as_tensor(ep.start_xy, dtype=torch.float32)
-            self._yaw[env] = float(ep.start_yaw)
-        e = env_idx.to(self.device)
-        self._goal_idx[e] = 0
-        self._path[e] = 0.0
-        self._collisions[e] = 0.0
-        self._reward[e] = 0.0
-        self._stopped[e] = False
-        d = self._fields.distance(self._pos, torch.stack([self._goal_idx, self._n_goals - 1], dim=-1))
-        self._prev_d[e] = d[e, 0]
-        self._d0[e] = d[e, 1]
-        self._d_final[:] = d[:, 1]  # in place: the CPU stepper holds a view
-        self._update_eval()
-        self._set_body_pose(e)
+        self.core.begin(idx, [self.episodes[int(k)] for k in chosen], [int(k) for k in chosen], self.goal_provider)
+        self._set_body_pose(env_idx.to(self.device))
 
     def _set_body_pose(self, env_idx: torch.Tensor) -> None:
-        """Place the camera body at the agents' positions and yaws (a sapien pose straight from numpy on the CPU)."""
-        if self._cpu is not None:
-            self.body.set_pose(self._cpu.body_pose())
-            return
-        yaw = self._yaw[env_idx]
-        p = torch.cat([self._pos[env_idx], torch.full_like(yaw[:, None], self._eye_z)], dim=-1)
+        """Place the camera body at the agents' positions and yaws."""
+        yaw = self.core.yaw[env_idx]
+        p = torch.cat([self.core.pos[env_idx], torch.full_like(yaw[:, None], self._eye_z)], dim=-1)
         q = torch.stack([torch.cos(yaw / 2), 0 * yaw, 0 * yaw, torch.sin(yaw / 2)], dim=-1)
+        if self.num_envs == 1 and not self.gpu_sim_enabled:  # one CPU env: a sapien pose straight from numpy
+            self.body.set_pose(sapien.Pose(p[0].numpy(), q[0].numpy()))
+            return
         self.body.set_pose(Pose.create_from_pq(p, q))
 
     # ---------------------------------------------------------------- stepping
@@ -203,87 +161,32 @@ class PointNavEnv(BaseEnv):
         if action is None:
             return None
         action = self._check_action(action)
-        if self._cpu is not None:
-            self._cpu.step(action.item())
-            self._set_body_pose(self._all_envs)
-            return action
-        old = self._pos.clone()
-        new_pos, self._yaw, collided = move(self._nav, self._pos, self._yaw, action)
-        self._pos = new_pos
-        self._path += (new_pos - old).norm(dim=-1)
-        self._collisions += collided.float()
-        self._stopped |= action == STOP
-        last = self._n_goals - 1
-        nxt = torch.minimum(self._goal_idx + 1, last)
-        d_cur, d_next, self._d_final = self._fields.distance(
-            self._pos, torch.stack([self._goal_idx, nxt, last], dim=-1)).unbind(-1)
-        final = self._goal_idx == last
-        reached = d_cur < metrics.SUCCESS_DISTANCE
-        success = final & reached & (self._stopped if self.stop_action else torch.ones_like(reached))
-        self._reward = self._prev_d - d_cur + SLACK_REWARD + SUCCESS_REWARD * success.float()
-        advance = reached & ~final
-        self._goal_idx = self._goal_idx + advance.long()
-        self._prev_d = torch.where(advance, d_next, d_cur)
+        self.core.step(action)
         self._set_body_pose(self._all_envs)
-        self._update_eval()
         return action
 
     def _check_action(self, action) -> torch.Tensor:
         """Actions as a long tensor (N,) on the env's device; non-integer, miscounted or unknown ones raise."""
         a = torch.as_tensor(action, device=self.device)
-        cpu = self._cpu is not None
-        v = a.numpy() if cpu else a  # numpy on the CPU: the same tests at a fraction of the cost
-        if a.dtype.is_floating_point and not bool((v == v.round()).all()):
+        if a.dtype.is_floating_point and not bool((a == a.round()).all()):
             raise TaskError(f"actions must be integers, got {a.tolist()}")
-        v = v.reshape(-1).astype(np.int64) if cpu else v.long().reshape(-1)
-        if v.shape[0] != self.num_envs:
-            raise TaskError(f"expected {self.num_envs} actions, got {v.shape[0]} ({v.tolist()})")
-        if bool(((v < 0) | (v >= self.num_actions)).any()):
+        a = a.long().reshape(-1)
+        if a.shape[0] != self.num_envs:
+            raise TaskError(f"expected {self.num_envs} actions, got {a.shape[0]} ({a.tolist()})")
+        if bool(((a < 0) | (a >= self.num_actions)).any()):
             raise TaskError(
-                f"action out of range in {v.tolist()}: valid actions are 0..{self.num_actions - 1} "
+                f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1} "
                 f"(0 forward, 1 left, 2 right{', 3 stop' if self.stop_action else ''})"
             )
-        return torch.from_numpy(v) if cpu else v
-
-    def _update_eval(self) -> None:
-        """Metrics of the current state (habitat-lab definitions), kept for ``evaluate`` (GPU backend)."""
-        if self._cpu is not None:  # the CPU stepper evaluates its state on demand
-            return
-        success = metrics.success(self._d_final, self._stopped if self.stop_action else None) > 0
-        s = success.float()
-        self._eval = {
-            "success": success,
-            "fail": self._stopped & ~success if self.stop_action else torch.zeros_like(success),
-            "spl": metrics.spl(s, self._d0, self._path),
-            "softspl": metrics.softspl(self._d_final, self._d0, self._path),
-            "distance_to_goal": self._d_final,
-            "path_length": self._path,
-            "collisions": self._collisions,
-            "geodesic_distance": self._d0,
-            "goal_index": self._goal_idx,
-            "episode_index": self._episode_idx,
-            "positions": self._pos,
-            "yaw": self._yaw,
-        }
+        return a
 
     def evaluate(self) -> dict:
-        if self._cpu is not None:
-            return self._cpu.evaluation()
-        return {k: v.clone() for k, v in self._eval.items()}
+        return self.core.evaluation()
 
     def compute_dense_reward(self, obs, action, info) -> torch.Tensor:
-        return self._reward.clone()
+        return self.core.reward.clone()
 
     # ---------------------------------------------------------------- observations
-    def _pointgoal_heading(self) -> tuple[torch.Tensor, torch.Tensor]:
-        if self._cpu is not None:
-            return self._cpu.pointgoal_heading()
-        env = torch.arange(self.num_envs, device=self.device)
-        vec = self._fields.goals[env, self._goal_idx] - self._pos
-        rho = vec.norm(dim=-1)
-        phi = torch.remainder(torch.atan2(vec[:, 1], vec[:, 0]) - self._yaw + np.pi, 2 * np.pi) - np.pi
-        return torch.stack([rho, phi], dim=-1), self._yaw[:, None].clone()
-
     @staticmethod
     def _frames_torch(cam, rgb: bool, depth: bool) -> dict:
         """Batched GPU pictures -> uint8 rgb and metric depth (-z of the Position picture, sky = max)."""
@@ -303,7 +206,7 @@ class PointNavEnv(BaseEnv):
         """``rgb`` uint8 (N,H,W,3), ``depth`` float32 m (N,H,W,1), ``pointgoal`` (N,2), ``heading`` (N,1)."""
         if self._obs_mode == "none":
             return {}
-        pointgoal, heading = self._pointgoal_heading()
+        pointgoal, heading = self.core.pointgoal_heading()
         obs = {}
         visual = self.obs_mode_struct.visual
         if visual.rgb or visual.depth:

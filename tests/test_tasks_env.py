@@ -224,23 +224,25 @@ def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
     return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
 
 
-def test_cpu_scalar_step_matches_the_batched_torch_step(home, episodes):
-    """The CPU fast path (tasks.cpu_step) and the batched torch step (the GPU path) agree bit for bit."""
+def test_state_round_trip_replays_the_same_steps(home, episodes):
+    """get_state_dict, steps, set_state_dict, the same steps: identical observations, rewards and metrics."""
     root, bundle = home
-    fast, batched = (make_env(scene=bundle.name, episodes=episodes, data_root=root, sensor_width=SIZE,
-                              sensor_height=SIZE, stop_action=True, seed=0) for _ in range(2))
-    assert fast.envs[0]._cpu is not None
-    batched.envs[0]._cpu = None  # the torch path, as on physx_cuda
+    e = make_env(scene=bundle.name, episodes=episodes, data_root=root, sensor_width=SIZE, sensor_height=SIZE,
+                 stop_action=True, seed=0)
+    inner = e.envs[0]
+    e.reset(seed=0)
+    rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached
+    actions = [torch.tensor([0 if rng.random() < 0.7 else int(rng.integers(1, 3))]) for _ in range(40)]
+    for a in actions[:10]:
+        e.step(a)
+    state = inner.get_state_dict()
     runs = []
-    for e in (fast, batched):
-        rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached, STOP
-        out = [e.reset(seed=0)]
-        out += [e.step(torch.tensor([0 if rng.random() < 0.7 else int(rng.integers(1, 4))])) for _ in range(200)]
-        e.close()
-        runs.append(out)
-    flat = [[tensors(step) for step in run] for run in runs]
-    for a, b in zip(*flat, strict=True):
+    for _ in range(2):
+        inner.set_state_dict(state)
+        runs.append([tensors(inner.step(a)[:3]) + tensors(inner.evaluate()) for a in actions[10:]])
+    moved = float(inner.evaluate()["path_length"][0]) + float(state["nav"]["path"][0])
+    e.close()
+    for a, b in zip(*runs, strict=True):
         assert [k for k, _ in a] == [k for k, _ in b]
         assert all(x.dtype == y.dtype and torch.equal(x, y) for (_, x), (_, y) in zip(a, b, strict=True))
-    finished = [s[4]["episode"] for s in runs[0][1:] if "episode" in s[4]]
-    assert finished and sum(float(m["collisions"][0]) for m in finished) > 0
+    assert moved > 0
