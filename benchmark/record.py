@@ -6,9 +6,12 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from leaderboard import EvalLimits, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
 
+TRAJECTORIES = 24  # test trajectories kept for the run's plot
 TASK_BENCHMARKS = {"pointnav": "pointnav-quantico-v1", "pointnav_tl": "pointnav-tl-pleasant-v1"}
 
 
@@ -57,9 +60,21 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
     bench = benchmark_for(cfg["task"], cfg["scene"])
     if bench is None:
         return None
-    limits = EvalLimits(max_episodes=episodes)
+    limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
     submit_baselines(bench, root, limits=limits, sensor_size=int(cfg["preset"]["sensor"]))
     with Store.open(root) as store:
         rows = leaderboard(store, bench)
-    return {"benchmark": bench, "status": outcome.status, "entries": len(rows)}
+    out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows)}
+    if outcome.result is not None and outcome.result.ok:
+        out["episodes"], out["trajectories"] = run_view(outcome.result.episodes, outcome.result.trajectories)
+    return out
+
+
+def run_view(episodes: list[dict[str, Any]], trajectories: list[dict[str, Any]]
+             ) -> tuple[list[dict[str, float]], list[dict[str, Any]]]:
+    """The leaderboard's per-episode results as a run reports them: numeric metrics, and plot trajectories."""
+    eps = [{k: float(v) for k, v in e.items() if isinstance(v, int | float)} for e in episodes]
+    trajs = [{"path": np.asarray(t["xy"])[:, :2], "goal": t.get("goal"),
+              "success": eps[k].get("success", 0.0) > 0.5} for k, t in enumerate(trajectories) if t.get("xy")]
+    return eps, trajs

@@ -15,13 +15,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from agents.evaluate import evaluate
+from agents.evaluate import EvalResult, evaluate
 from agents.perception import TwinEncoder, collect, make_config, train_vae, vae_path
+from agents.perception.latent_cache import open_cache
+from agents.perception.lattice import LatticeSpec
 from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, train_cfg
+from agents.policy.cached_env import CachedPointNavEnv
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
-from benchmark.presets import get_preset
+from benchmark.presets import OBS_MODES, get_preset
 from benchmark.record import record_run, test_episodes_path, write_manifest
+from benchmark.schedule import plan_schedule
 from curricula import CURRICULUM_NAMES, make_curriculum
 from scene_import import SceneBundle, build_procedural
 from scene_import.atomic import write_json
@@ -112,9 +116,43 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
     if run_dir.exists():
         raise AstarNavError(f"run folder {run_dir} exists: pass --resume {name} to continue it, or --name NEW")
     cfg = {"name": name, "task": args.task, "curriculum": args.curriculum, "scene": scene, "seed": args.seed,
-           "budget": int(args.budget or preset["budget"]), "preset": preset,
+           "budget": int(args.budget or preset["budget"]), "preset": preset, "obs": obs_mode(args, preset),
            "init": str(resolve_init(args.init, root)) if args.init else None}
     return run_dir, cfg
+
+
+def obs_mode(args: Any, preset: dict[str, Any]) -> str:
+    """``--obs``, else the preset's: ``cached`` (latent cache) or ``rendered`` (SAPIEN cameras)."""
+    mode = getattr(args, "obs", None) or preset.get("obs", "rendered")
+    if mode not in OBS_MODES:
+        raise AstarNavError(f"unknown --obs {mode!r}; choose from {', '.join(OBS_MODES)}")
+    return mode
+
+
+def training_env(cfg: dict[str, Any], bundle: SceneBundle, train_path: Path, curriculum: Any, encoder: TwinEncoder,
+                 vae_file: Path, root: Path, rebuild_cache: bool = False) -> Any:
+    """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg["obs"]`` says."""
+    preset, seed = cfg["preset"], int(cfg["seed"])
+    if cfg["obs"] == "cached":
+        cache = open_cache(bundle, vae_file, encoder, LatticeSpec(float(preset["lattice_spacing"])),
+                           rebuild=rebuild_cache)
+        return CachedPointNavEnv(bundle, load_episodes(train_path, bundle), cache, preset["num_envs"],
+                                 goal_provider=curriculum, seed=seed)
+    return make_env(scene=bundle.name, episodes=train_path, split="train", num_envs=preset["rendered_envs"],
+                    sensor_width=preset["sensor"], sensor_height=preset["sensor"], goal_provider=curriculum,
+                    data_root=root, seed=seed)
+
+
+def announce_schedule(curriculum: Any, cfg: dict[str, Any], sps: float | None = None) -> None:
+    """Print which stages the budget reaches (and warn when it cannot reach the final one)."""
+    plan = plan_schedule(curriculum, cfg["budget"], cfg["preset"]["steps_per_episode"])
+    for line in plan.lines(cfg["budget"]):
+        tqdm.write(line)
+    if sps:
+        tqdm.write(f"  projected training time at ~{sps:,.0f} steps/s: {cfg['budget'] / sps / 60:.0f} min")
+    warning = plan.warning()
+    if warning:
+        tqdm.write(f"warning: {warning}")
 
 
 def _progress_hook(bar: tqdm) -> Any:
@@ -135,8 +173,6 @@ def execute(args: Any) -> dict[str, Any]:
     require_render_device()
     torch.manual_seed(seed)
     np.random.seed(seed)
-    if preset.get("torch_threads"):
-        torch.set_num_threads(int(preset["torch_threads"]))  # rendering (lavapipe) needs the other core
     bundle = prepare_scene(cfg["scene"], root)
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
@@ -150,10 +186,13 @@ def execute(args: Any) -> dict[str, Any]:
     t_prep = time.time()
 
     curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
-    env = make_env(scene=bundle.name, episodes=train_path, split="train", num_envs=preset["num_envs"],
-                   sensor_width=preset["sensor"], sensor_height=preset["sensor"], goal_provider=curriculum,
-                   data_root=root, seed=seed)
-    per_it = preset["num_envs"] * preset["num_steps_per_env"]
+    cfg.setdefault("obs", "rendered")  # runs made before the latent cache trained on rendered frames
+    announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))
+    env = training_env(cfg, bundle, train_path, curriculum, encoder, vae_file, root,
+                       getattr(args, "rebuild_cache", False))
+    if preset.get("torch_threads"):
+        torch.set_num_threads(int(preset["torch_threads"]))
+    per_it = env.num_envs * preset["num_steps_per_env"]
     total_its = max(1, math.ceil(cfg["budget"] / per_it))
     bar = tqdm(total=total_its * per_it, desc=f"train {cfg['name']}", unit="step", dynamic_ncols=True)
     vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed)
@@ -175,12 +214,21 @@ def execute(args: Any) -> dict[str, Any]:
     vec.close()
     t_train = time.time()
 
-    eval_env = make_env(scene=bundle.name, episodes=test_path, split="test", num_envs=preset["eval_envs"],
-                        sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root, seed=seed,
-                        shuffle=False)
-    n_test = min(preset["test_episodes"], len(eval_env.episodes))
-    result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), n_test, seed=seed)
-    eval_env.close()
+    torch.set_num_threads(1)  # evaluation renders: lavapipe needs the other core
+    write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
+                   bool(preset.get("policy_use_mu")))
+    # a run that counts for a leaderboard benchmark is evaluated by the leaderboard itself (its loop, its
+    # episodes, in its sandboxed process): the run reports what the board ranks
+    board = record_run(run_dir, cfg, root, int(preset["test_episodes"]))
+    if board is not None and board.get("episodes"):
+        result = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
+    else:
+        eval_env = make_env(scene=bundle.name, episodes=test_path, split="test", num_envs=preset["eval_envs"],
+                            sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root,
+                            seed=seed, shuffle=False)
+        n_test = min(preset["test_episodes"], len(eval_env.episodes))
+        result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), n_test, seed=seed)
+        eval_env.close()
     title = f"{cfg['task']} {cfg['curriculum']} on {bundle.name} ({preset['name']})"
     plot_training_curve(vec.history, run_dir / "training_curve.png", title)
     plot_trajectories(bundle.navmap, result.trajectories, run_dir / "trajectories.png", title)
@@ -194,9 +242,7 @@ def execute(args: Any) -> dict[str, Any]:
         "seconds": {"prepare": t_prep - t0, "train": t_train - t_prep, "eval": time.time() - t_train,
                     "total": time.time() - t0},
     }
-    write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
-                   bool(preset.get("policy_use_mu")))
-    metrics["leaderboard"] = record_run(run_dir, cfg, root, n_test)
+    metrics["leaderboard"] = board
     metrics["seconds"]["total"] = time.time() - t0
     write_json(run_dir / "metrics.json", metrics)
     return metrics | {"run_dir": str(run_dir)}

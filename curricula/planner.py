@@ -14,6 +14,7 @@ is within 3 % of the fast-marching geodesic for 99 % of start/goal pairs (8-conn
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from scene_import.navmap import NavMap
 
 from .errors import CurriculumError, NoPathError
 
+PLAN_CACHE = 4096  # plans kept per planner (start/goal pairs)
 SAFETY_MARGIN = 0.15  # m of extra clearance (beyond the agent radius) that waypoint paths keep where there is room
 NEAR_WALL_COST = 3.0  # A* cost of a cell inside the margin, relative to 1 elsewhere
 
@@ -80,10 +82,16 @@ class PlannedPath:
 
 
 class AStarPlanner:
-    """Shortest paths between world points on one navmap's free cells."""
+    """Shortest paths between world points on one navmap's free cells.
 
-    def __init__(self, navmap: NavMap, margin: float = 0.0) -> None:
+    Plans are kept (an LRU of ``cache_size`` start/goal pairs): a training set's episodes come back again and
+    again, and each plan costs a few milliseconds of A*.
+    """
+
+    def __init__(self, navmap: NavMap, margin: float = 0.0, cache_size: int = PLAN_CACHE) -> None:
         self.navmap = navmap
+        self.cache_size = int(cache_size)
+        self._plans: OrderedDict[tuple[float, ...], PlannedPath] = OrderedDict()
         clearance = ndimage.distance_transform_edt(navmap.free) * navmap.resolution
         near_wall = navmap.free & (clearance < margin)
         self._weights = np.where(navmap.free, 1.0, np.inf).astype(np.float32)
@@ -105,6 +113,17 @@ class AStarPlanner:
         """The taut A* path from ``start_xy`` to ``goal_xy``; NoPathError when there is none."""
         start = np.asarray(start_xy, dtype=np.float64)[:2]
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
+        key = (*start.tolist(), *goal.tolist())
+        if key in self._plans:
+            self._plans.move_to_end(key)
+            return self._plans[key]
+        path = self._plan(start, goal)
+        self._plans[key] = path
+        if len(self._plans) > self.cache_size:
+            self._plans.popitem(last=False)
+        return path
+
+    def _plan(self, start: np.ndarray, goal: np.ndarray) -> PlannedPath:
         si, gi = self.check_free(start, "start"), self.check_free(goal, "goal")
         isl_s, isl_g = self.navmap.islands[si[0], si[1]], self.navmap.islands[gi[0], gi[1]]
         if isl_s != isl_g:

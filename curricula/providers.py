@@ -25,6 +25,7 @@ from .schedules import (
     check_n,
     check_scale,
     fwp_fraction,
+    swp_boundaries,
     swp_stage,
     swp_stages,
 )
@@ -86,6 +87,14 @@ class Curriculum:
         """The constructor values that the schedule depends on (checked again on resume)."""
         return {}
 
+    def schedule(self) -> list[tuple[str, int | None]]:
+        """(stage label, first finished episode of the stage) in order; None where performance decides."""
+        return [(self.name.upper() if self.name != "pointnav" else "PointNav", 0)]
+
+    def final_goal_from(self) -> int | None:
+        """The episode count from which episodes play the final goal alone (None: never, or performance)."""
+        return 0 if self.n_waypoints() == 1 else None
+
     def state_dict(self) -> dict[str, Any]:
         return {"curriculum": self.name, "config": self.config(), "episodes": self.episodes}
 
@@ -136,6 +145,13 @@ class SWPCurriculum(Curriculum):
     def config(self) -> dict[str, Any]:
         return {"scale": self.scale}
 
+    def schedule(self) -> list[tuple[str, int | None]]:
+        starts = (0, *swp_boundaries(self.max_n, self.scale))
+        return [(f"WP-{n}" if n > 1 else "PointNav", s) for n, s in zip(self.stages, starts, strict=True)]
+
+    def final_goal_from(self) -> int | None:
+        return self.schedule()[-1][1]
+
 
 class FWPCurriculum(Curriculum):
     """FWP: one waypoint at fraction f of the A* path length, then the goal; f rises linearly."""
@@ -162,6 +178,15 @@ class FWPCurriculum(Curriculum):
 
     def config(self) -> dict[str, Any]:
         return {"scale": self.scale, "start": self.start, "end": self.end, "span": self.span}
+
+    def schedule(self) -> list[tuple[str, int | None]]:
+        return [(f"FWP f {self.start:.1f}->{self.end:.1f}", 0), (f"FWP f {self.end:.1f}", self._end_episode())]
+
+    def final_goal_from(self) -> int | None:
+        return self._end_episode() if self.end == 1.0 else None
+
+    def _end_episode(self) -> int:
+        return int(round(self.span * self.scale))
 
 
 class AdaptiveCurriculum(Curriculum):
@@ -212,6 +237,12 @@ class AdaptiveCurriculum(Curriculum):
 
     def config(self) -> dict[str, Any]:
         return {"window": self.window, "threshold": self.threshold, "stages": list(self.stages)}
+
+    def schedule(self) -> list[tuple[str, int | None]]:
+        return [(f"WP-{n}" if n > 1 else "PointNav", 0 if k == 0 else None) for k, n in enumerate(self.stages)]
+
+    def final_goal_from(self) -> int | None:
+        return None
 
     def state_dict(self) -> dict[str, Any]:
         return {**super().state_dict(), "stage": self._stage, "episodes_in_stage": self.episodes_in_stage,

@@ -123,3 +123,32 @@ class BundleViewer:
         """Render from world xy at camera height, looking along ``yaw`` (radians)."""
         self.camera.set_pose(xy, yaw, self.eye_z, pitch)
         return self.camera.render()
+
+
+class SweepViewer:
+    """A bundle in SAPIEN with one camera per yaw: ``sweep(xy)`` renders every yaw at a point in one update.
+
+    Each camera is the ``RGBDCamera`` that ``BundleViewer`` uses, so a sweep's frames equal ``BundleViewer``'s
+    views of the same poses; sharing one ``update_render`` per point is what makes it faster.
+    """
+
+    def __init__(self, bundle: SceneBundle, yaws: np.ndarray, width: int = 64, height: int = 64,
+                 fov_deg: float = CAMERA_FOV_DEG, max_depth: float = MAX_DEPTH) -> None:
+        self.bundle = bundle
+        self.yaws = np.asarray(yaws, dtype=np.float64)
+        self.scene = load_bundle_scene(bundle, collision=False)
+        self.cameras = [RGBDCamera(self.scene, width, height, fov_deg, max_depth, name=f"rgbd-{k}")
+                        for k in range(len(self.yaws))]
+        self.eye_z = bundle.navmap.floor_z + CAMERA_HEIGHT
+        self.max_depth = max_depth
+
+    def sweep(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """uint8 RGB (Y, H, W, 3) and depth metres (Y, H, W, 1) for every yaw at world ``xy``."""
+        for cam, yaw in zip(self.cameras, self.yaws, strict=True):
+            cam.set_pose(xy, float(yaw), self.eye_z)
+        self.scene.update_render()
+        for cam in self.cameras:  # queue every picture first, then read them: the renderer works ahead
+            cam.camera.take_picture()
+        frames = [picture_to_frame(cam.camera.get_picture("Color"), cam.camera.get_picture("Position"),
+                                   self.max_depth) for cam in self.cameras]
+        return np.stack([f.rgb for f in frames]), np.stack([f.depth for f in frames])

@@ -75,6 +75,17 @@ class TwinEncoder:
         return self.model.rgb.encode(x_rgb), self.model.depth.encode(x_depth)
 
     @torch.inference_mode()
+    def from_posterior(self, posterior: torch.Tensor, use_mu: bool | None = None
+                       ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(z_rgb, z_depth) from cached posteriors (N, 4, Nz) = (mu_rgb, logvar_rgb, mu_depth, logvar_depth):
+        mu, or z drawn fresh as ``encode`` draws it."""
+        mu_r, lv_r, mu_d, lv_d = posterior.to(self.device).unbind(1)
+        if self.config.use_mu if use_mu is None else use_mu:
+            return mu_r, mu_d
+        return (self.model.rgb.sample(mu_r, lv_r, self.generator),
+                self.model.depth.sample(mu_d, lv_d, self.generator))
+
+    @torch.inference_mode()
     def encode(self, rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor,
                use_mu: bool | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """(z_rgb, z_depth), float32 (N, Nz) each: mu if ``use_mu`` (default: the config's), else z."""

@@ -7,6 +7,10 @@ from typing import Any
 
 DISTRIBUTION_CLASS = "agents.policy.distribution:CategoricalDistribution"
 MODEL_CLASS = "agents.policy.model:PaperRNNModel"
+# the paper's shared trunk (one FC512-FC256-LSTM256 for policy and value): agents.policy.shared
+SHARED_ACTOR_CLASS = "agents.policy.shared:SharedTrunkActor"
+VALUE_HEAD_CLASS = "agents.policy.shared:ValueHead"
+SHARED_PPO_CLASS = "agents.policy.shared:SharedTrunkPPO"
 
 # The paper's network: FC512-tanh, FC256-tanh, LSTM256, heads FC256-tanh, softmax over the actions.
 PAPER_NETWORK: dict[str, Any] = {
@@ -33,11 +37,11 @@ DEFAULT_INPUTS: dict[str, int] = {"goal_dims": 4, "latent_groups": 0, "goal_embe
 
 
 def model_cfg(network: dict[str, Any], num_categories: int | None, obs_normalization: bool = True,
-              inputs: dict[str, int] | None = None) -> dict:
+              inputs: dict[str, int] | None = None, class_name: str = MODEL_CLASS) -> dict:
     """Config of one PaperRNNModel (an actor when ``num_categories`` is given, else a critic)."""
     cfg: dict[str, Any] = {
         **{k: int(v) for k, v in (inputs or {}).items()},
-        "class_name": MODEL_CLASS,
+        "class_name": class_name,
         "trunk_dims": list(network["trunk_dims"]),
         "hidden_dims": list(network["head_dims"]),
         "activation": "tanh",
@@ -59,22 +63,31 @@ def train_cfg(
     ppo: dict[str, Any] | None = None,
     run_name: str | None = None,
     inputs: dict[str, int] | None = None,
+    shared_trunk: bool = True,
 ) -> dict:
     """The ``train_cfg`` dict that rsl-rl's ``OnPolicyRunner`` takes.
 
     ``ppo`` overrides go on top of the paper's values (e.g. ``num_mini_batches``, ``learning_rate``);
-    ``inputs`` on top of ``DEFAULT_INPUTS``.
+    ``inputs`` on top of ``DEFAULT_INPUTS``. ``shared_trunk``: the paper's one trunk for policy and value
+    (``agents.policy.shared``); False gives rsl-rl's separate actor and critic networks.
     """
     network = {**PAPER_NETWORK, **(network or {})}
     inputs = {**DEFAULT_INPUTS, **(inputs or {})}
-    algorithm = {"class_name": "PPO", **PAPER_PPO, **copy.deepcopy(ppo or {})}
+    algorithm = {"class_name": SHARED_PPO_CLASS if shared_trunk else "PPO", **PAPER_PPO, **copy.deepcopy(ppo or {})}
+    if shared_trunk:
+        actor = model_cfg(network, num_categories, inputs=inputs, class_name=SHARED_ACTOR_CLASS)
+        critic = {"class_name": VALUE_HEAD_CLASS, "hidden_dims": list(network["head_dims"]), "activation": "tanh",
+                  "rnn_hidden_dim": int(network["rnn_hidden_dim"])}
+    else:
+        actor = model_cfg(network, num_categories, inputs=inputs)
+        critic = model_cfg(network, None, inputs=inputs)
     return {
         "num_steps_per_env": int(num_steps_per_env),
         "save_interval": int(save_interval),
         "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
         "algorithm": algorithm,
-        "actor": model_cfg(network, num_categories, inputs=inputs),
-        "critic": model_cfg(network, None, inputs=inputs),
+        "actor": actor,
+        "critic": critic,
         "logger": "tensorboard",
         "check_for_nan": True,
         "run_name": run_name,
@@ -90,5 +103,6 @@ def model_signature(cfg: dict, obs_dim: int) -> dict[str, Any]:
         "trunk_dims": list(actor["trunk_dims"]),
         "rnn_hidden_dim": int(actor["rnn_hidden_dim"]),
         "head_dims": list(actor["hidden_dims"]),
+        "shared_trunk": cfg["algorithm"]["class_name"] == SHARED_PPO_CLASS,
         **{k: int(actor.get(k, 0)) for k in DEFAULT_INPUTS},
     }

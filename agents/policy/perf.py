@@ -1,9 +1,17 @@
-"""End-to-end training speed: env steps/s of PPO-LSTM training (render + VAE encode + PPO update) against raw
-SAPIEN rendering of the same scene and camera size, measured in one call.
+"""Training speed, measured in one call: raw rendering, the learner alone, rendered and cached training.
 
-``training_perf_rows()`` gives rows ``{"what", "size", "value", "unit"}`` for ``benchmark perf``: raw render
-frames/s (one camera), training env steps/s with 8 envs (the ``cpu`` preset's shape: 64x64, 64 steps per env
-per iteration, the paper's network) and their ratio (unit "x", target >= 0.5).
+``training_perf_rows()`` gives rows ``{"key", "what", "size", "value", "unit"[, "target"]}`` for ``benchmark perf``:
+
+- ``raw_render_fps``: one SAPIEN camera (``BundleViewer``), RGB-D at 64x64, frames/s;
+- ``learner_only_sps``: rsl-rl PPO with the paper's shared-trunk network and the cpu preset's PPO shape on a
+  VecEnv of random observations (no env at all), env steps/s;
+- ``training_rendered_sps``: PPO-LSTM on 8 rendered envs (render + VAE encode + update);
+- ``training_cached_sps``: PPO-LSTM on the cpu preset's batch of cached-latent envs (lookup + update);
+- ``cache_build_pps``: latent-cache build rate (render + encode), poses/s;
+- the ratios of the two training rates to ``raw_render_fps`` (targets: cached >= 4x, rendered >= 0.6x).
+
+The VAE is randomly initialised (the same compute as a trained one); the cache is built for real on a coarse
+lattice (``CACHE_SPACING``), since a lookup costs the same whatever the spacing.
 """
 
 from __future__ import annotations
@@ -12,10 +20,14 @@ import contextlib
 import io
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
 from tqdm import tqdm
 
 from scene_import import SceneBundle, build_procedural
@@ -26,7 +38,34 @@ from .config import train_cfg
 from .runner import NavRunner
 from .vecenv import NavVecEnv
 
-RATIO_TARGET = 0.5
+CACHED_TARGET, RENDERED_TARGET = 4.0, 0.6  # x raw render rate
+CACHE_SPACING = 0.4  # m: the perf cache's lattice (the presets use 0.1)
+CPU_PPO = {"num_mini_batches": 2, "num_learning_epochs": 4}  # the cpu preset's shape (benchmark.presets)
+
+
+class RandomObsVecEnv(VecEnv):
+    """A VecEnv with no env: random observations and rewards, a few dones; what the learner alone costs."""
+
+    def __init__(self, num_envs: int, obs_dim: int = 260, seed: int = 0) -> None:
+        self.num_envs, self.num_actions, self.max_episode_length = num_envs, 1, 500
+        self.device, self.cfg = "cpu", {}
+        self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.obs_dim = obs_dim
+        self._obs = self._draw()
+
+    def _draw(self) -> TensorDict:
+        return TensorDict({"policy": torch.randn(self.num_envs, self.obs_dim, generator=self.generator)},
+                          batch_size=[self.num_envs])
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        self._obs = self._draw()
+        dones = (torch.rand(self.num_envs, generator=self.generator) < 0.01).long()
+        return self._obs, torch.randn(self.num_envs, generator=self.generator), dones, {
+            "time_outs": torch.zeros(self.num_envs)}
 
 
 def raw_render_fps(bundle: SceneBundle, size: int, frames: int, seed: int = 0) -> float:
@@ -40,50 +79,79 @@ def raw_render_fps(bundle: SceneBundle, size: int, frames: int, seed: int = 0) -
     return frames / (time.perf_counter() - t)
 
 
-def training_sps(bundle: SceneBundle, data_root: Path, size: int, num_envs: int, steps_per_env: int,
-                 iterations: int, seed: int = 0) -> float:
-    """Env steps/s of NavRunner.learn (rollout with rendering and encoding, then the PPO update)."""
-    from agents.perception import TwinEncoder, TwinVAE, make_config
-    from curricula import make_curriculum
-    from tasks import make_env, make_episodes
-
-    torch.manual_seed(seed)
-    curriculum = make_curriculum("swp10", bundle.navmap, scale=0.02)
-    env = make_env(scene=bundle.name, episodes=make_episodes(bundle, "train", 32, seed=seed), split="train",
-                   num_envs=num_envs, sensor_width=size, sensor_height=size, goal_provider=curriculum,
-                   data_root=data_root, seed=seed, sim_backend="physx_cpu")
-    encoder = TwinEncoder(TwinVAE(make_config("cpu")), seed=seed)  # same compute as a trained one
-    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, seed=seed)
-    cfg = train_cfg(env.num_actions, steps_per_env, save_interval=10**9,
-                    ppo={"num_mini_batches": 4, "num_learning_epochs": 4})
+def learner_sps(env: Any, steps_per_env: int, iterations: int, ppo: dict[str, Any]) -> float:
+    """Env steps/s of ``NavRunner.learn`` on ``env`` (after one warm-up iteration)."""
+    cfg = train_cfg(3, steps_per_env, save_interval=10**9, ppo=ppo)
     with contextlib.redirect_stdout(io.StringIO()):
-        runner = NavRunner(vec, cfg, None)
+        runner = NavRunner(env, cfg, None)
         runner.learn(1)  # warm-up: first frames, allocations
         t = time.perf_counter()
         runner.learn(iterations)
-    rate = iterations * steps_per_env * num_envs / (time.perf_counter() - t)
-    vec.close()
-    return rate
+    return iterations * steps_per_env * env.num_envs / (time.perf_counter() - t)
+
+
+def _nav_vecenv(bundle: SceneBundle, make: Callable[[Any], Any], encoder: Any, seed: int = 0) -> NavVecEnv:
+    from curricula import make_curriculum
+
+    curriculum = make_curriculum("swp10", bundle.navmap, scale=0.02)
+    env = make(curriculum)
+    return NavVecEnv(env, encoder, curriculum, env.max_episode_steps, seed=seed)
 
 
 def training_perf_rows(scene: str | None = None, data_root: str | Path | None = None, size: int = 64,
-                       num_envs: int = 8, steps_per_env: int = 64, iterations: int = 2,
-                       frames: int = 300) -> list[dict]:
-    """Raw render fps, end-to-end training steps/s and their ratio; builds a procedural home if no scene."""
+                       rendered_envs: int = 8, cached_envs: int = 64, steps_per_env: int = 64,
+                       iterations: int = 2, frames: int = 300, seed: int = 0) -> list[dict]:
+    """The rows above; builds a procedural home (and a coarse cache of a random VAE) in a temporary folder."""
+    from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
+    from agents.perception.latent_cache import open_cache
+    from agents.perception.lattice import LatticeSpec
+    from tasks import make_env, make_episodes
+
+    from .cached_env import CachedPointNavEnv
+
     require_render_device()
     label = f"{size}x{size}"
+    torch.manual_seed(seed)
     with tempfile.TemporaryDirectory(prefix="astarnav-trainperf-") as tmp:
         root = Path(data_root) if scene else Path(tmp)
         bundle = SceneBundle.load(scene, root) if scene else build_procedural("quantico", 0, data_root=root)
-        with tqdm(total=2, desc="training perf", unit="run") as bar:
+        episodes = make_episodes(bundle, "train", 64, seed=seed)
+        vae_file = Path(tmp) / "perf-vae.safetensors"
+        save_checkpoint(vae_file, TwinVAE(make_config("cpu", width=size)))
+        encoder = TwinEncoder.load(vae_file, use_mu=True)
+        with tqdm(total=5, desc="training perf", unit="run") as bar:
             raw = raw_render_fps(bundle, size, frames)
             bar.update(1)
-            sps = training_sps(bundle, root, size, num_envs, steps_per_env, iterations)
+            learner = learner_sps(RandomObsVecEnv(cached_envs, seed=seed), steps_per_env, iterations, CPU_PPO)
             bar.update(1)
+            rendered_env = _nav_vecenv(bundle, lambda c: make_env(
+                scene=bundle.name, episodes=episodes, split="train", num_envs=rendered_envs, sensor_width=size,
+                sensor_height=size, goal_provider=c, data_root=root, seed=seed, sim_backend="physx_cpu"), encoder)
+            rendered = learner_sps(rendered_env, steps_per_env, 1, CPU_PPO)
+            rendered_env.close()
+            bar.update(1)
+            t = time.perf_counter()
+            cache = open_cache(bundle, vae_file, encoder, LatticeSpec(CACHE_SPACING), progress=False)
+            build = cache.lattice.num_poses / (time.perf_counter() - t)
+            bar.update(1)
+            cached_env = _nav_vecenv(bundle, lambda c: CachedPointNavEnv(bundle, episodes, cache, cached_envs,
+                                                                         goal_provider=c, seed=seed), encoder)
+            cached = learner_sps(cached_env, steps_per_env, iterations, CPU_PPO)
+            bar.update(1)
+    shape = f"{steps_per_env} steps/env, {CPU_PPO['num_learning_epochs']} epochs x {CPU_PPO['num_mini_batches']} mb"
     return [
-        {"what": "raw SAPIEN render (BundleViewer, RGB-D)", "size": label, "value": raw, "unit": "frames/s"},
-        {"what": f"PPO-LSTM training, {num_envs} envs (render + encode + update)", "size": label,
-         "value": sps, "unit": "steps/s"},
-        {"what": "training / raw render", "size": label, "value": sps / raw, "unit": "x",
-         "target": f">= {RATIO_TARGET}"},
+        {"key": "raw_render_fps", "what": "raw SAPIEN render (BundleViewer, RGB-D)", "size": label, "value": raw,
+         "unit": "frames/s"},
+        {"key": "learner_only_sps", "what": f"PPO alone (shared trunk), {cached_envs} envs, no env",
+         "size": shape, "value": learner, "unit": "steps/s"},
+        {"key": "training_rendered_sps", "what": f"training, {rendered_envs} rendered envs (render+encode+PPO)",
+         "size": label, "value": rendered, "unit": "steps/s"},
+        {"key": "training_cached_sps", "what": f"training, {cached_envs} cached envs (lookup+PPO)", "size": label,
+         "value": cached, "unit": "steps/s"},
+        {"key": "cache_build_pps", "what": "latent cache build (render 36 headings + encode)", "size": label,
+         "value": build, "unit": "poses/s"},
+        {"key": "rendered_over_raw", "what": "rendered training / raw render", "size": label,
+         "value": rendered / raw, "unit": "x", "target": f">= {RENDERED_TARGET}"},
+        {"key": "cached_over_raw", "what": "cached training / raw render", "size": label, "value": cached / raw,
+         "unit": "x", "target": f">= {CACHED_TARGET}"},
     ]

@@ -33,10 +33,16 @@ def goal_dims(goal_encoding: str = DEFAULT_GOAL_ENCODING) -> int:
 @torch.no_grad()
 def encode_observation(encoder: Any, obs: dict[str, torch.Tensor],
                        goal_encoding: str = DEFAULT_GOAL_ENCODING) -> TensorDict:
-    """Raw PointNav observations -> TensorDict ``policy`` = concat(z_rgb, z_depth, pointgoal, heading)."""
+    """PointNav observations -> TensorDict ``policy`` = concat(z_rgb, z_depth, pointgoal, heading).
+
+    The latents come from the frames (``rgb``, ``depth``) or, on the cached path, from ``posterior`` (N, 4, Nz).
+    """
     n = obs["pointgoal"].shape[0]
     goal_dims(goal_encoding)
-    z_rgb, z_depth = encoder.encode(obs["rgb"], obs["depth"])
+    if "posterior" in obs:  # a latent cache gave (mu, logvar) for the pose: no picture to encode
+        z_rgb, z_depth = encoder.from_posterior(obs["posterior"])
+    else:
+        z_rgb, z_depth = encoder.encode(obs["rgb"], obs["depth"])
     pointgoal = obs["pointgoal"].float().cpu().reshape(n, -1)
     if goal_encoding == "cos_sin":
         pointgoal = torch.stack([pointgoal[:, 0], pointgoal[:, 1].cos(), pointgoal[:, 1].sin()], dim=-1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 from collections.abc import Callable
+from pathlib import Path
 
 # (section, module, function): each function returns rows {what, size, value, unit[, ratio, target]}
 SECTIONS = (
@@ -19,6 +20,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("perf", parents=[common], help="measure render, env, planner, encoder and training speed")
     p.add_argument("--only", nargs="+", choices=[s[0] for s in SECTIONS], help="sections to run (default: all)")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table (for the README)")
+    p.add_argument("--json", default=None, metavar="FILE",
+                   help="also write the rows as a JSON list (each with key, value, unit), atomically")
     p.set_defaults(func=cmd_perf)
 
 
@@ -42,6 +45,10 @@ def cmd_perf(args: argparse.Namespace) -> int:
     for section, module, name in tqdm(chosen, desc="perf", unit="section"):
         for row in section_fn(module, name)():
             rows.append((section, row))
+    if args.json:
+        from scene_import.atomic import write_json
+
+        write_json(Path(args.json).expanduser(), [{"section": s, **r} for s, r in rows])
     header = ["section", "what", "size", "value", "unit", "ratio", "target"]
     table = [
         [

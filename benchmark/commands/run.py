@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from benchmark.presets import PRESETS
+from benchmark.presets import OBS_MODES, PRESETS
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -20,6 +20,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--name", default=None, help="run folder name under <data_root>/runs/")
     p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
     p.add_argument("--resume", default=None, metavar="RUN", help="continue an existing run folder")
+    p.add_argument("--obs", default=None, choices=OBS_MODES,
+                   help="training observations: cached (latent cache, no rendering; the cpu preset's) or "
+                        "rendered (SAPIEN cameras every step)")
+    p.add_argument("--rebuild-cache", action="store_true",
+                   help="rebuild the scene's latent cache even if one exists (e.g. after retraining the VAE)")
     p.set_defaults(func=handle)
 
 

@@ -1,0 +1,115 @@
+"""Training env on a latent cache: the tasks' batched PointNav step with observations read from the cache.
+
+No SAPIEN: ``num_envs`` agents are one ``tasks.nav_core.NavCore`` (the step the rendered env runs), and each
+step's visual observation is the VAE posterior of the agent's pose, interpolated from an
+``agents.perception.LatentCache``. The interface is ``tasks.make_env``'s (reset, step with auto-reset,
+``info["episode"]`` on finished envs), with ``obs["posterior"]`` (N, 4, Nz) in place of ``rgb`` and ``depth``,
+so ``NavVecEnv`` trains on it unchanged. Start yaws snap to the cache's 10 deg headings, where the 10 deg turns
+keep them, so the heading lookup is exact; evaluation renders for real.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.perception.latent_cache import LatentCache
+from scene_import import SceneBundle
+from tasks import Episode, GoalProvider
+from tasks.errors import TaskError
+from tasks.goals import FinalGoalProvider
+from tasks.nav_core import NavCore
+from tasks.pointnav_env import MAX_EPISODE_STEPS
+from tasks.vector import METRIC_KEYS
+
+FIELD_CAPACITY = 4096  # final-goal distance fields kept: every training goal, after the first visits
+
+
+class CachedPointNavEnv:
+    """``num_envs`` PointNav agents in ``bundle`` stepped in one batch, observing through ``cache``."""
+
+    def __init__(self, bundle: SceneBundle, episodes: list[Episode], cache: LatentCache, num_envs: int,
+                 goal_provider: GoalProvider | None = None, stop_action: bool = False, seed: int = 0,
+                 shuffle: bool = True, snap_yaw: bool = True) -> None:
+        if num_envs < 1:
+            raise TaskError(f"num_envs must be >= 1, got {num_envs}")
+        if not episodes:
+            raise TaskError("the cached env needs at least one episode")
+        self.bundle = bundle
+        self.navmap = bundle.navmap
+        self.episodes = episodes
+        self.cache = cache
+        self.num_envs = int(num_envs)
+        self.stop_action = bool(stop_action)
+        self.num_actions = 4 if stop_action else 3
+        self.max_episode_steps = MAX_EPISODE_STEPS
+        self.device = torch.device("cpu")
+        self.goal_provider = goal_provider or FinalGoalProvider()
+        self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY)
+        self.steps = torch.zeros(self.num_envs)
+        self.shuffle, self.snap_yaw = shuffle, snap_yaw
+        self._rng = np.random.default_rng(seed)
+        self._cursor = 0
+        self._yaw_step = 2 * math.pi / cache.lattice.spec.headings
+
+    def _pick(self, n: int) -> list[int]:
+        """Next episode indices: random (training) or in file order, cycling (evaluation)."""
+        if self.shuffle:
+            return self._rng.integers(0, len(self.episodes), size=n).tolist()
+        out = [(self._cursor + k) % len(self.episodes) for k in range(n)]
+        self._cursor += n
+        return out
+
+    def _begin(self, envs: list[int]) -> None:
+        picks = self._pick(len(envs))
+        eps = [self.episodes[k] for k in picks]
+        yaws = [round(ep.start_yaw / self._yaw_step) * self._yaw_step if self.snap_yaw else ep.start_yaw
+                for ep in eps]
+        self.core.begin(envs, eps, picks, self.goal_provider, yaws=yaws)
+        self.steps[envs] = 0.0
+
+    def observe(self) -> dict[str, torch.Tensor]:
+        pointgoal, heading = self.core.pointgoal_heading()
+        return {"posterior": self.cache.lookup(self.core.pos, self.core.yaw), "pointgoal": pointgoal,
+                "heading": heading}
+
+    def reset(self, seed: int | None = None) -> tuple[dict, dict]:
+        if seed is not None:
+            self._rng = np.random.default_rng(int(seed))
+            self._cursor = 0
+        self._begin(list(range(self.num_envs)))
+        return self.observe(), {"positions": self.core.pos.clone(), "yaw": self.core.yaw.clone(),
+                                "episode_index": self.core.episode_idx.clone()}
+
+    def check_actions(self, actions: Any) -> torch.Tensor:
+        a = torch.as_tensor(actions)
+        if a.dtype.is_floating_point or a.dtype == torch.bool:
+            raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
+        a = a.reshape(-1).long()
+        if a.numel() != self.num_envs or bool(((a < 0) | (a >= self.num_actions)).any()):
+            raise TaskError(f"expected {self.num_envs} actions in 0..{self.num_actions - 1}, got {a.tolist()}")
+        return a
+
+    def step(self, actions: Any) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+        """One step of every agent; finished ones report ``info["episode"]`` and start a new episode."""
+        reward = self.core.step(self.check_actions(actions)).clone()
+        self.steps += 1
+        ev = self.core.evaluation()
+        term = ev["success"] | ev["fail"]
+        trunc = (self.steps >= self.max_episode_steps) & ~term
+        done = term | trunc
+        info: dict[str, Any] = {"positions": ev["positions"], "yaw": ev["yaw"], "done_mask": done,
+                                "goal_index": ev["goal_index"]}
+        if bool(done.any()):
+            info["episode"] = {k: ev[k].float() for k in METRIC_KEYS}
+            info["episode"].update(steps=self.steps.clone(), episode_index=ev["episode_index"].float())
+            self._begin(torch.nonzero(done).reshape(-1).tolist())
+        info["next_positions"] = self.core.pos.clone()
+        info["episode_index"] = self.core.episode_idx.clone()
+        return self.observe(), reward, term, trunc, info
+
+    def close(self) -> None:
+        """Nothing to release (no renderer)."""

@@ -1,0 +1,55 @@
+"""What a run's budget buys: the curriculum stages it reaches, printed before training starts.
+
+Curriculum schedules count finished episodes; budgets count env steps. The link is the mean episode length,
+which falls as the agent learns: ``steps_per_episode`` is the preset's measured mean over a whole run (see
+``benchmark.presets``), so the projection is an estimate, and the run's own log says what really happened.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from scene_import.errors import AstarNavError
+
+
+class BudgetTooSmall(AstarNavError):
+    """The budget cannot reach the curriculum's final stage (raised only when asked to be strict)."""
+
+
+@dataclass(frozen=True)
+class SchedulePlan:
+    """Projected episodes, the stages reached, and the share of the budget on the final goal alone."""
+
+    episodes: int
+    stages: list[tuple[str, int | None]]
+    final_from: int | None
+    final_share: float | None
+
+    def lines(self, budget: int) -> list[str]:
+        out = [f"budget {budget:,} env steps ~ {self.episodes:,} training episodes"]
+        for label, start in self.stages:
+            if start is None:
+                out.append(f"  {label}: when the success threshold is met")
+            else:
+                reached = "" if start < self.episodes else "  (not reached)"
+                out.append(f"  {label}: from episode {start:,}{reached}")
+        if self.final_share is not None:
+            out.append(f"  final goal alone (plain PointNav) for ~{100 * self.final_share:.0f}% of the budget")
+        return out
+
+    def warning(self) -> str | None:
+        if self.final_from is None:
+            return None
+        if self.final_from >= self.episodes:
+            return (f"the budget ends before the curriculum reaches plain PointNav (episode {self.final_from:,}, "
+                    f"budget ~{self.episodes:,} episodes): raise --budget or lower the preset's curriculum_scale")
+        return None
+
+
+def plan_schedule(curriculum: Any, budget: int, steps_per_episode: float) -> SchedulePlan:
+    """The projection for ``curriculum`` (anything with ``schedule()`` and ``final_goal_from()``)."""
+    episodes = int(budget / max(1.0, float(steps_per_episode)))
+    final_from = curriculum.final_goal_from()
+    share = None if final_from is None else max(0.0, 1.0 - final_from / max(1, episodes))
+    return SchedulePlan(episodes, curriculum.schedule(), final_from, share)
