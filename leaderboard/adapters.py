@@ -43,6 +43,17 @@ def _vae_file(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Path:
     return p
 
 
+def check_policy_checkpoint(weights: dict[str, Any], path: Path) -> None:
+    """Refuse a policy checkpoint whose config is not the package's schema (``agents.policy.schema``)."""
+    from agents.policy.errors import CheckpointMismatch
+    from agents.policy.schema import checked_infos
+
+    try:
+        checked_infos(weights.get("infos"), str(path))
+    except CheckpointMismatch as exc:
+        raise SubmissionRefused(str(exc)) from exc
+
+
 def policy_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """The greedy PPO-LSTM policy of a training run over its frozen twin-VAE encoder."""
     from agents.perception import TwinEncoder

@@ -11,6 +11,7 @@ from safetensors.torch import save_file
 
 from leaderboard import Manifest, SubmissionRefused, load_submission, load_weights
 from leaderboard.registry import agent_kinds
+from tests.policy_fixtures import policy_checkpoint
 
 
 class WritesMarker:
@@ -56,22 +57,26 @@ def test_pickle_that_runs_code_is_refused_and_never_runs(tmp_path):
 
 
 def test_weights_only_checkpoints_load(tmp_path):
-    state = {"model_state_dict": {"w": torch.arange(6.0).reshape(2, 3)}, "iter": 7, "infos": {"note": "x"}}
     run = tmp_path / "run"
-    (run / "checkpoints").mkdir(parents=True)
-    torch.save(state, run / "checkpoints" / "model_7.pt")
+    ckpt = policy_checkpoint(run / "checkpoints" / "model_7.pt")
     m = Manifest(
         **good_manifest(checkpoint="checkpoints/model_7.pt", artifacts={"training_curve": "curve.png"})
     )
     m.save(run / "manifest.json")
     sub = load_submission(run)
-    assert sub.checkpoint == (run / "checkpoints" / "model_7.pt").resolve() and len(sub.sha256) == 64
+    assert sub.checkpoint == ckpt.resolve() and len(sub.sha256) == 64
     assert sub.artifact("training_curve") is None  # named but absent
-    assert torch.equal(load_weights(sub.checkpoint)["model_state_dict"]["w"], state["model_state_dict"]["w"])
+    saved = torch.load(ckpt, weights_only=True)["actor_state_dict"]
+    loaded = load_weights(sub.checkpoint)["actor_state_dict"]
+    assert all(torch.equal(loaded[k], v) for k, v in saved.items())
     st = tmp_path / "policy.safetensors"
     save_file({"w": torch.ones(3)}, str(st))
+    assert torch.equal(load_weights(st)["w"], torch.ones(3))
     st.with_suffix(".json").write_text(json.dumps(good_manifest()))
-    assert torch.equal(load_weights(load_submission(st).checkpoint)["w"], torch.ones(3))
+    with pytest.raises(SubmissionRefused, match="not a navigation-policy checkpoint"):
+        load_submission(st)  # bare tensors: no actor config for the policy kind
+    st.with_suffix(".json").write_text(json.dumps(good_manifest(agent_kind="random")))
+    assert load_submission(st).checkpoint == st.resolve()
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(b"not a safetensors file")
     with pytest.raises(SubmissionRefused, match="bad.safetensors"):

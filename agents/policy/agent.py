@@ -11,19 +11,23 @@ from tensordict import TensorDict
 from .errors import CheckpointMismatch
 from .model import PaperRNNModel
 from .runner import read_checkpoint
+from .schema import actor_kwargs, checked_infos
 from .vecenv import DEFAULT_GOAL_ENCODING, encode_observation
 
 
 def actor_from_checkpoint(path: str | Path) -> tuple[PaperRNNModel, dict]:
-    """Rebuild the actor of a NavRunner checkpoint (weights only, no code unpickled); returns (actor, infos)."""
+    """Rebuild the actor of a NavRunner checkpoint (weights only, no code unpickled); returns (actor, infos).
+
+    The config is checked against ``agents.policy.schema`` first: class names come from this package, never
+    from the file.
+    """
     data = read_checkpoint(Path(path))
-    infos = data.get("infos") or {}
-    if "actor_cfg" not in infos or "signature" not in infos:
-        raise CheckpointMismatch(f"checkpoint {path} is not a navigation-policy checkpoint (no actor config)")
-    cfg = dict(infos["actor_cfg"])
-    cfg.pop("class_name", None)
+    infos = checked_infos(data.get("infos"), str(path))
     obs = TensorDict({"policy": torch.zeros(1, int(infos["signature"]["obs_dim"]))}, batch_size=[1])
-    actor = PaperRNNModel(obs, {"actor": ["policy"]}, "actor", 1, **cfg)
+    try:
+        actor = PaperRNNModel(obs, {"actor": ["policy"]}, "actor", 1, **actor_kwargs(infos))
+    except ValueError as exc:
+        raise CheckpointMismatch(f"checkpoint {path}: its actor config does not build: {exc}") from exc
     try:
         actor.load_state_dict(data["actor_state_dict"])
     except RuntimeError as exc:
@@ -47,8 +51,10 @@ class PolicyAgent:
 
     @torch.no_grad()
     def act(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Most probable action per env, (N,) long."""
-        return self.actor(encode_observation(self.encoder, obs, self.goal_encoding)).reshape(-1).long()
+        """Most probable action per env, (N,) long; a float NaN tensor when the network's output is not finite
+        (the evaluator records that as a failure: an agent that emits NaN is never ranked)."""
+        action = self.actor(encode_observation(self.encoder, obs, self.goal_encoding)).reshape(-1)
+        return action if bool(torch.isnan(action).any()) else action.long()
 
     def reset(self, done_mask: torch.Tensor | None = None) -> None:
         """Zero the LSTM state of finished envs (all envs when ``done_mask`` is None)."""

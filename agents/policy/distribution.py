@@ -42,8 +42,9 @@ class CategoricalDistribution(Distribution):
         return self._distribution.sample().unsqueeze(-1).float()  # type: ignore[union-attr]
 
     def deterministic_output(self, mlp_output: torch.Tensor) -> torch.Tensor:
-        """Greedy action (the mode), as a float index column."""
-        return torch.argmax(mlp_output, dim=-1, keepdim=True).float()
+        """Greedy action (the mode), as a float index column; NaN where the logits are not finite (NaN weights)."""
+        index = torch.argmax(mlp_output, dim=-1, keepdim=True).float()
+        return torch.where(torch.isfinite(mlp_output).all(dim=-1, keepdim=True), index, torch.nan)
 
     def as_deterministic_output_module(self) -> nn.Module:
         return _ArgmaxIndex()

@@ -20,6 +20,7 @@ from scene_import.atomic import atomic_file
 
 from .config import model_signature
 from .errors import CheckpointMismatch, PolicyError, TrainingDiverged
+from .schema import checked_infos
 
 _CKPT_RE = re.compile(r"^model_(\d+)\.pt$")
 
@@ -113,7 +114,7 @@ class NavRunner(OnPolicyRunner):
         otherwise only the actor and critic weights (fine-tuning, e.g. transfer learning)."""
         path = Path(path)
         data = read_checkpoint(path)
-        infos = data.get("infos") or {}
+        infos = checked_infos(data.get("infos"), str(path))
         if infos.get("signature") != self.signature:
             raise CheckpointMismatch(f"checkpoint {path} is for another model: it has {infos.get('signature')}, "
                                      f"this run needs {self.signature}")
