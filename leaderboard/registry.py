@@ -24,12 +24,15 @@ class AgentKind:
     factory: str  # "module:function"
     needs_weights: bool
     visual: bool = True  # False: the agent never looks at rgb/depth, so its episodes are played unrendered
+    seeded: bool = True  # False: the manifest's seed does not change what the agent does (not part of its identity)
+    check: str | None = None  # "module:function" ``check(weights, path)``: refuses a checkpoint before any model
 
 
 _REGISTRY: dict[str, AgentKind] = {
     "random": AgentKind("random", "leaderboard.adapters:random_agent", False, visual=False),
-    "oracle": AgentKind("oracle", "leaderboard.adapters:oracle_agent", False, visual=False),
-    "policy": AgentKind("policy", "leaderboard.adapters:policy_agent", True),
+    "oracle": AgentKind("oracle", "leaderboard.adapters:oracle_agent", False, visual=False, seeded=False),
+    "policy": AgentKind("policy", "leaderboard.adapters:policy_agent", True,
+                        check="leaderboard.adapters:check_policy_checkpoint"),
 }
 
 

@@ -20,7 +20,7 @@ from scene_import.atomic import write_json
 from scene_import.bundle import sha256_file
 
 from .errors import SubmissionRefused
-from .registry import agent_kinds, needs_weights
+from .registry import agent_kinds, get_kind, needs_weights, resolve
 
 MANIFEST_NAME = "manifest.json"
 CHECKPOINT_SUFFIXES = (".pt", ".pth", ".safetensors")
@@ -162,13 +162,13 @@ def _read_manifest(path: Path) -> Manifest:
 
 
 def _manifest_identity(m: Manifest) -> str:
-    ident = {
-        "agent_kind": m.agent_kind,
-        "seed": m.seed,
-        "sensor_width": m.sensor_width,
-        "sensor_height": m.sensor_height,
-        "extra": m.extra,
-    }
+    """A weightless agent's identity: what changes its actions (the seed only if seeded, the sensor only if visual)."""
+    kind = get_kind(m.agent_kind)
+    ident: dict[str, Any] = {"agent_kind": m.agent_kind, "extra": m.extra}
+    if kind.seeded:
+        ident["seed"] = m.seed
+    if kind.visual:
+        ident.update(sensor_width=m.sensor_width, sensor_height=m.sensor_height)
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
@@ -208,5 +208,8 @@ def load_submission(target: str | Path, manifest: str | Path | None = None) -> S
         if needs_weights(m.agent_kind):
             raise SubmissionRefused(f"{mpath}: agent kind {m.agent_kind!r} needs a checkpoint")
         return Submission(m, None, _manifest_identity(m), folder)
-    load_weights(ckpt)  # refuse unsafe or malformed files before anything else sees them
+    weights = load_weights(ckpt)  # refuse unsafe or malformed files before anything else sees them
+    check = get_kind(m.agent_kind).check
+    if check:
+        resolve(check)(weights, ckpt)  # the kind's schema (class names, config keys), before any model is built
     return Submission(m, ckpt.resolve(), sha256_file(ckpt), folder)
