@@ -9,3 +9,7 @@ class AstarNavError(Exception):
 
 class SceneError(AstarNavError):
     """A scene bundle, mesh or scan that cannot be used (the message names the file and why)."""
+
+
+class OutputRefused(AstarNavError):
+    """An output path a writer may not fill or replace: a file, the data root, or a folder it did not make."""
