@@ -71,6 +71,12 @@ class Entry:
     manifest: dict[str, Any]
     estimates: dict[str, Estimate] = field(default_factory=dict)
     created: str = ""
+    full_episodes: int | None = None  # the benchmark's episode count; fewer: a partial entry, ranked apart
+
+    @property
+    def partial(self) -> bool:
+        """Played on the first ``episodes`` of the benchmark's file only: not comparable with full entries."""
+        return self.full_episodes is not None and self.episodes < self.full_episodes
 
     @property
     def episodes(self) -> int:
@@ -130,12 +136,38 @@ def rank_entries(
 def leaderboard(
     store: Any, benchmark: str | None = None, method: str = "normal", seed: int = 0
 ) -> list[Entry]:
-    """Ranked entries of a store, one benchmark or all (ranked within each benchmark)."""
+    """Ranked entries of a store, one benchmark or all.
+
+    Entries are ranked within each benchmark and episode count: those played on the benchmark's full episode
+    file first, then each partial group (the first N episodes) apart, largest N first.
+    """
     subs = store.submissions(benchmark)
     out: list[Entry] = []
     for bench in sorted({s["benchmark"] for s in subs}):
-        out += rank_entries([s for s in subs if s["benchmark"] == bench], store.episodes, method, seed)
+        entries = rank_entries([s for s in subs if s["benchmark"] == bench], store.episodes, method, seed)
+        full = (store.benchmark(bench) or {}).get("n_episodes")
+        for e in entries:
+            e.full_episodes = full
+        entries.sort(key=lambda e: (e.partial, -e.episodes))  # stable: keeps the SPL order inside a group
+        for group in entry_groups(entries):
+            for i, e in enumerate(group[1], 1):
+                e.rank = i
+        out += entries
     return out
+
+
+def entry_groups(entries: Sequence[Entry]) -> list[tuple[str, list[Entry]]]:
+    """Consecutive entries of one benchmark and episode count, each with its title (shared by CLI and site)."""
+    groups: list[tuple[str, list[Entry]]] = []
+    for e in entries:
+        title = e.benchmark
+        if e.partial:
+            title += f": partial, first {e.episodes} of {e.full_episodes} episodes (ranked apart from full entries)"
+        if groups and groups[-1][0] == title:
+            groups[-1][1].append(e)
+        else:
+            groups.append((title, [e]))
+    return groups
 
 
 def format_steps(n: int | None) -> str:

@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from scene_import.atomic import atomic_dir
+from scene_import.paths import data_root
 
 from .benchmarks import get_benchmark
 from .errors import LeaderboardError
-from .ranking import COLUMNS, Entry, leaderboard, table_rows
+from .ranking import COLUMNS, Entry, entry_groups, leaderboard, table_rows
 from .store import Store
 from .submit import artifacts_dir
 
@@ -72,7 +73,12 @@ def _index(store: Store, entries: list[Entry], benchmarks: list[str]) -> str:
                 f'<p class="muted">scene {html.escape(rec["scene"])}, {rec["n_episodes"]} test episodes, '
                 f"episode file sha256 <code>{rec['episodes_sha256'][:16]}</code></p>"
             )
-        parts.append(_table(rows) if rows else "<p>No entries yet.</p>")
+        for title, group in entry_groups(rows):
+            if title != bench:
+                parts.append(f'<h3 class="partial">{html.escape(title)}</h3>')
+            parts.append(_table(group))
+        if not rows:
+            parts.append("<p>No entries yet.</p>")
     failures = store.failures()
     if failures:
         items = "".join(
@@ -159,15 +165,20 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
 
 
 def build_site(store: Store, out: str | Path, benchmark: str | None = None, root: str | Path | None = None) -> Path:
-    """Write the static site into ``out`` (replaced atomically); returns the index.html path."""
-    out = Path(out).expanduser().resolve()
+    """Write the static site into ``out``; returns the index.html path.
+
+    ``out`` must be new, an empty folder or an earlier site (``scene_import.atomic.check_output_dir``): never a
+    file, the data root, the database's folder or a folder someone else filled. It is replaced atomically.
+    """
+    out = Path(out).expanduser()
+    protected = (data_root(root), store.path.parent)
     entries = leaderboard(store, benchmark)
     benchmarks = (
         [benchmark]
         if benchmark
         else sorted({e.benchmark for e in entries} | {s["benchmark"] for s in store.failures()})
     )
-    with atomic_dir(out, overwrite=True) as tmp:
+    with atomic_dir(out, overwrite=True, protected=protected) as tmp:
         (tmp / "entries").mkdir()
         (tmp / "img").mkdir()
         (tmp / "index.html").write_text(_index(store, entries, benchmarks), encoding="utf-8")
@@ -184,4 +195,4 @@ def build_site(store: Store, out: str | Path, benchmark: str | None = None, root
                     shutil.copyfile(src, dest)
                     images[key] = f"../img/{dest.name}"
             (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(_entry_page(store, e, images), encoding="utf-8")
-    return out / "index.html"
+    return out.resolve() / "index.html"

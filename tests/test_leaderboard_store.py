@@ -86,6 +86,32 @@ def test_ranking_order_and_confidence_intervals(tmp_path):
     assert [k["spl"] for k in kept] == pytest.approx(list(x))
 
 
+def test_partial_entries_are_ranked_apart_from_full_ones(tmp_path, capsys):
+    from benchmark.cli import main as cli_main
+    from leaderboard import build_site
+    from leaderboard.ranking import entry_groups
+
+    rng = np.random.default_rng(2)
+    store = make_store(tmp_path / "lb.sqlite")
+    store.add_submission("full-run", "1" * 64, BENCH, SHA_EP, manifest(), rows(rng, 200, 0.5, 0.6), 1.0)
+    lucky = [dict(r, success=1.0, spl=1.0, softspl=1.0) for r in rows(rng, 2, 1.0, 1.0)]  # 2 perfect smoke episodes
+    store.add_submission("smoke-run", "2" * 64, BENCH, SHA_EP, manifest(), lucky, 1.0)
+    store.add_submission("fifty", "3" * 64, BENCH, SHA_EP, manifest(), rows(rng, 50, 0.3, 0.5), 1.0)
+    entries = leaderboard(store, BENCH)
+    assert [(e.name, e.rank, e.partial) for e in entries] == [
+        ("full-run", 1, False),
+        ("fifty", 1, True),
+        ("smoke-run", 1, True),
+    ]
+    titles = [title for title, _ in entry_groups(entries)]
+    assert titles[0] == BENCH and "first 50 of 200 episodes" in titles[1] and "first 2 of 200" in titles[2]
+    assert cli_main(["leaderboard", "--db", str(tmp_path / "lb.sqlite")]) == 0
+    out = capsys.readouterr().out
+    assert out.index("full-run") < out.index("first 50 of 200") < out.index("fifty") < out.index("first 2 of 200")
+    index = build_site(store, tmp_path / "site").read_text()
+    assert index.index('data-name="full-run"') < index.index("partial, first 50") < index.index('data-name="fifty"')
+
+
 def test_duplicate_checkpoint_and_name_clash(tmp_path):
     store = make_store(tmp_path / "lb.sqlite")
     ep = rows(np.random.default_rng(1), 10, 0.5, 0.5)

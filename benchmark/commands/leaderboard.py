@@ -7,6 +7,7 @@ from pathlib import Path
 
 from benchmark.console import console as make_console
 from leaderboard import Store, benchmark_names, build_site, leaderboard, rich_table
+from leaderboard.ranking import entry_groups
 from leaderboard.store import default_db_path
 
 from .submit import add_db_option
@@ -26,7 +27,8 @@ def handler(args: argparse.Namespace) -> int:
         entries = leaderboard(store, args.benchmark, method=args.ci, seed=args.seed)
         benches = [args.benchmark] if args.benchmark else sorted({e.benchmark for e in entries}) or ["-"]
         for bench in benches:
-            console.print(rich_table([e for e in entries if e.benchmark == bench], title=bench))
+            for title, group in entry_groups([e for e in entries if e.benchmark == bench]) or [(bench, [])]:
+                console.print(rich_table(group, title=title))
         if args.failures:
             for f in store.failures(args.benchmark):
                 console.print(
@@ -50,7 +52,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--html",
         default=None,
         metavar="DIR",
-        help="write a static site (index.html + a page per entry) into DIR, replacing it",
+        help="write a static site (index.html + a page per entry) into DIR: a new or empty folder, or an earlier "
+        "site (replaced); never a file, the data root or a folder of other files",
     )
     p.add_argument(
         "--ci",
