@@ -2,20 +2,24 @@
 
 Protocol (every benchmark): greedy actions, at most 500 steps per episode, success within 0.2 m of
 the goal, one env, every episode of the file played once in order, metrics (success, SPL, SoftSPL)
-averaged over episodes. The first submission to a benchmark records its episode file's sha256 in
-the store; from then on a changed file is refused and a missing one is an error.
+averaged over episodes. The first submission to a benchmark checks its episode file against the scene and
+records (pins) its sha256 in the store; from then on a changed file is refused and a missing one is an error.
+Only a submission pins: ``benchmark eval`` checks without recording. A pinned file, and the scene holding a
+benchmark's held-out file, are never replaced by a command (``check_not_benchmark_file``,
+``check_scene_replaceable``).
 """
 
 from __future__ import annotations
 
 import gzip
 import json
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from scene_import.bundle import SceneBundle, sha256_file
-from scene_import.errors import SceneError
+from scene_import.errors import AstarNavError, SceneError
 from scene_import.paths import scenes_dir
 
 from .errors import LeaderboardError
@@ -44,6 +48,7 @@ class BenchmarkDef:
     env_factory: str = "tasks:make_env"
     episode_maker: str = "tasks.episodes:make_episodes"
     episode_saver: str = "tasks.episodes:save_episodes"
+    episode_loader: str = "tasks.episodes:load_episodes"  # (path, bundle): checks every episode
     description: str = ""
 
     def episodes_path(self, root: str | Path | None = None) -> Path:
@@ -124,7 +129,7 @@ def count_episodes(path: Path) -> int:
         if not isinstance(episodes, list):
             raise TypeError("'episodes' is not a list")
         return len(episodes)
-    except (OSError, EOFError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, EOFError, zlib.error, ValueError, KeyError, TypeError) as exc:
         raise LeaderboardError(f"{path}: not a pointnav_v1 episode file ({exc})") from exc
 
 
@@ -140,9 +145,13 @@ def _ensure_scene(bench: BenchmarkDef, root: str | Path | None) -> SceneBundle:
 
 
 def prepare_benchmark(
-    name: str, store: Any, root: str | Path | None = None, create: bool = True
+    name: str, store: Any, root: str | Path | None = None, create: bool = True, record: bool = True
 ) -> PreparedBenchmark:
-    """Check (and on first use create and record) a benchmark's scene and test episode file."""
+    """Check (and on first use create and, with ``record``, pin) a benchmark's scene and test episode file.
+
+    A file is pinned only after every episode loads on the benchmark's scene; ``record=False`` (``benchmark
+    eval``) checks a pinned file's hash and pins nothing.
+    """
     bench = get_benchmark(name)
     path = bench.episodes_path(root)
     recorded = store.benchmark(bench.name)
@@ -167,5 +176,48 @@ def prepare_benchmark(
             f"--seed {bench.episode_seed}`"
         )
     sha = sha256_file(path)
-    store.register_benchmark(bench.name, bench.scene, str(path), sha, n, bench.protocol())
+    if recorded is not None:
+        store.check_episodes_sha(bench.name, path, sha)
+    else:
+        try:
+            resolve(bench.episode_loader)(path, _ensure_scene(bench, root))
+        except AstarNavError as exc:
+            raise LeaderboardError(f"benchmark {bench.name!r}: its test episode file is not usable, so it is "
+                                   f"not pinned: {exc}") from exc
+        if record:
+            store.register_benchmark(bench.name, bench.scene, str(path), sha, n, bench.protocol())
     return PreparedBenchmark(bench, path, sha, n, None if root is None else Path(root))
+
+
+def _pinned(root: str | Path | None) -> dict[str, dict[str, Any]]:
+    """Benchmark rows of the data root's store (read-only; none when there is no store yet)."""
+    from .store import Store, default_db_path
+
+    db = default_db_path(root)
+    if not db.is_file():
+        return {}
+    with Store(db, readonly=True) as store:
+        return {b: row for b in _BENCHMARKS if (row := store.benchmark(b)) is not None}
+
+
+def check_not_benchmark_file(path: str | Path, root: str | Path | None = None) -> None:
+    """Refuse to write ``path`` when it is a benchmark's pinned held-out episode file (never replaced)."""
+    target = Path(path).expanduser().resolve()
+    for bench_name, row in _pinned(root).items():
+        if target == get_benchmark(bench_name).episodes_path(root).resolve():
+            raise LeaderboardError(
+                f"{target} is the held-out episode file of benchmark {bench_name!r}, pinned by the leaderboard "
+                f"(sha256 {row['episodes_sha256'][:12]}...): it is never replaced; write to another --out"
+            )
+
+
+def check_scene_replaceable(scene: str, root: str | Path | None = None) -> None:
+    """Refuse to replace a scene bundle that holds a benchmark's held-out episode file."""
+    for bench in _BENCHMARKS.values():
+        held_out = bench.episodes_path(root)
+        if bench.scene == scene and held_out.exists():
+            raise LeaderboardError(
+                f"scene {scene!r} holds the held-out episodes of benchmark {bench.name!r} ({held_out}); "
+                "replacing it would delete them and orphan that benchmark's results. Build under another "
+                "--name; to rebuild it anyway, move its folder away yourself first"
+            )

@@ -180,13 +180,15 @@ class Store:
                 )
                 row = cur.execute("SELECT * FROM benchmarks WHERE name = ?", (name,)).fetchone()
         found = dict(row)
-        if found["episodes_sha256"] != episodes_sha256:
-            raise LeaderboardError(
-                f"{episodes_path}: episode file of benchmark {name!r} was changed "
-                f"(sha256 {episodes_sha256[:12]}..., "
-                f"the leaderboard recorded {found['episodes_sha256'][:12]}...); restore the original file"
-            )
+        _check_sha(found, episodes_path, episodes_sha256)
         return found
+
+    def check_episodes_sha(self, name: str, episodes_path: str | Path, episodes_sha256: str) -> None:
+        """Raise unless benchmark ``name`` is recorded with this episode file hash (writes nothing)."""
+        found = self.benchmark(name)
+        if found is None:
+            raise LeaderboardError(f"benchmark {name!r} is not recorded in {self.path}")
+        _check_sha(found, episodes_path, episodes_sha256)
 
     def benchmark(self, name: str) -> dict[str, Any] | None:
         row = self.conn.execute("SELECT * FROM benchmarks WHERE name = ?", (name,)).fetchone()
@@ -323,6 +325,15 @@ class Store:
         if benchmark is not None:
             q, args = q + " WHERE benchmark = ?", (benchmark,)
         return [_submission(r) for r in self.conn.execute(q + " ORDER BY id", args)]
+
+
+def _check_sha(found: dict[str, Any], episodes_path: str | Path, episodes_sha256: str) -> None:
+    if found["episodes_sha256"] != episodes_sha256:
+        raise LeaderboardError(
+            f"{episodes_path}: episode file of benchmark {found['name']!r} was changed "
+            f"(sha256 {episodes_sha256[:12]}..., "
+            f"the leaderboard recorded {found['episodes_sha256'][:12]}...); restore the original file"
+        )
 
 
 def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -172,7 +173,7 @@ def load_episodes(path: str | Path, bundle: SceneBundle | None = None) -> list[E
         raw = path.read_bytes()
         text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
         doc = json.loads(text)
-    except (OSError, EOFError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, EOFError, zlib.error, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise TaskError(f"{path}: malformed episodes file ({type(exc).__name__}: {exc})") from exc
     if not isinstance(doc, dict) or not isinstance(doc.get("episodes"), list):
         raise TaskError(f"{path}: malformed episodes file (expected an object with an 'episodes' list)")

@@ -7,6 +7,7 @@ import argparse
 from rich.table import Table
 
 from benchmark.console import console
+from benchmark.validate import positive_int
 from leaderboard import LeaderboardError, confidence_interval, evaluate, load_submission, prepare_benchmark
 from leaderboard.store import METRICS, Store
 from scene_import.atomic import write_json
@@ -17,7 +18,7 @@ from .submit import add_eval_options, add_target_argument, limits_from
 def handler(args: argparse.Namespace) -> int:
     sub = load_submission(args.target, args.manifest)
     with Store.open(args.data_root, args.db) as store:
-        prepared = prepare_benchmark(args.benchmark, store, args.data_root)
+        prepared = prepare_benchmark(args.benchmark, store, args.data_root, record=False)  # pins nothing
     result = evaluate(sub, prepared, limits_from(args, max_episodes=args.episodes), args.seed)
     if not result.ok:
         raise LeaderboardError(f"evaluation failed ({result.reason}): {result.detail.strip()}")
@@ -54,7 +55,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     add_target_argument(p)
     add_eval_options(p)
     p.add_argument(
-        "--episodes", type=int, default=None, metavar="N", help="play only the first N test episodes"
+        "--episodes", type=positive_int, default=None, metavar="N", help="play only the first N test episodes"
     )
     p.add_argument("--json", default=None, metavar="FILE", help="write per-episode results to FILE")
     p.set_defaults(func=handler)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from benchmark.validate import positive_float, positive_int
+from leaderboard.benchmarks import check_scene_replaceable
 from scene_import import SceneBundle, build_procedural, import_mesh, list_scene_names, scenes_dir
 from scene_import.errors import AstarNavError
 from scene_import.procedural import FAMILIES
@@ -32,15 +34,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     s = verbs.add_parser("scan", parents=[common], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
     s.add_argument("name")
     s.add_argument("--out-name", default=None, help="twin bundle name (default: NAME-scan)")
-    s.add_argument("--resolution", type=int, default=128, help="scan image size in pixels")
-    s.add_argument("--spacing", type=float, default=1.2, help="meters between sweep positions")
+    s.add_argument("--resolution", type=positive_int, default=128, help="scan image size in pixels")
+    s.add_argument("--spacing", type=positive_float, default=1.2, help="meters between sweep positions")
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(func=cmd_scan)
 
     f = verbs.add_parser("fuse", parents=[common], help="fuse a COLMAP RGB-D folder (sparse/, images/, depth/)")
     f.add_argument("colmap_dir")
     f.add_argument("--name", required=True)
-    f.add_argument("--voxel", type=float, default=0.03, help="TSDF voxel size in meters")
+    f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
     f.add_argument("--overwrite", action="store_true")
     f.set_defaults(func=cmd_fuse)
 
@@ -63,12 +65,20 @@ def describe(bundle: SceneBundle) -> str:
     )
 
 
+def guard_overwrite(args: argparse.Namespace, name: str) -> None:
+    """``--overwrite`` never replaces a scene holding a benchmark's held-out episodes."""
+    if args.overwrite:
+        check_scene_replaceable(name, args.data_root)
+
+
 def cmd_build(args: argparse.Namespace) -> int:
+    guard_overwrite(args, args.name or f"{args.family}-{args.seed}")
     print(describe(build_procedural(args.family, args.seed, args.name, args.data_root, args.overwrite)))
     return 0
 
 
 def cmd_import(args: argparse.Namespace) -> int:
+    guard_overwrite(args, args.name)
     print(describe(import_mesh(args.mesh, args.name, args.up, args.scale, args.data_root, args.overwrite)))
     return 0
 
@@ -77,6 +87,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
     from scene_import.scan import scan_bundle
 
     src = SceneBundle.load(args.name, args.data_root)
+    guard_overwrite(args, args.out_name or f"{src.name}-scan")
     twin = scan_bundle(
         src, args.out_name, args.data_root, args.resolution, args.resolution, args.spacing, args.overwrite
     )
@@ -91,6 +102,7 @@ def cmd_fuse(args: argparse.Namespace) -> int:
     folder = Path(args.colmap_dir)
     if not folder.is_dir():
         raise AstarNavError(f"COLMAP folder not found: {folder}")
+    guard_overwrite(args, args.name)
     print(describe(fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite)))
     return 0
 
