@@ -22,6 +22,7 @@ from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
 from benchmark.presets import get_preset
 from benchmark.record import record_run, test_episodes_path, write_manifest
+from benchmark.rundir import check_free, discard_unstarted, open_train_log
 from curricula import CURRICULUM_NAMES, make_curriculum
 from scene_import import SceneBundle, build_procedural
 from scene_import.atomic import write_json
@@ -32,6 +33,7 @@ from tasks import load_episodes, make_env, make_episodes, save_episodes
 from tasks.episodes import default_episodes_path
 
 TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
+RUN_DEFAULTS: dict[str, Any] = {"task": "pointnav", "curriculum": "swp10", "preset": "cpu", "seed": 0}
 _PROCEDURAL = re.compile(r"^(quantico|pleasant)-(\d+)$")
 
 
@@ -89,8 +91,26 @@ def resolve_init(init: str, root: Path) -> Path:
     return ckpt
 
 
+def check_resume_flags(args: Any, cfg: dict[str, Any], root: Path) -> None:
+    """``--resume`` continues a run as configured: a flag that contradicts its config.json is refused, named."""
+    saved = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "preset": cfg["preset"]["name"],
+             "seed": cfg.get("seed"), "scene": cfg.get("scene"), "name": cfg.get("name")}
+    for key, value in saved.items():
+        given = getattr(args, key, None)
+        if given is not None and given != value:
+            raise AstarNavError(f"--resume {args.resume}: --{key} {given} contradicts the run's {key} {value!r} "
+                                f"(its config.json); drop --{key}, or start a new run with --name")
+    if getattr(args, "init", None) and str(resolve_init(args.init, root)) != cfg.get("init"):
+        raise AstarNavError(f"--resume {args.resume}: --init {args.init} contradicts the run's init "
+                            f"{cfg.get('init')!r} (its config.json); drop --init")
+
+
 def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
-    """The run folder and its config: new (refusing an existing folder) or, with ``--resume``, the saved one."""
+    """The run folder and its config: new (refusing an existing folder) or, with ``--resume``, the saved one.
+
+    ``--budget`` may extend a resumed run; ``--task``, ``--curriculum``, ``--preset``, ``--seed``, ``--scene``,
+    ``--name`` and ``--init`` must agree with it. Unset options take ``RUN_DEFAULTS`` for a new run.
+    """
     if args.resume:
         run_dir = root / "runs" / check_name(args.resume, "run name")
         cfg_path = run_dir / "config.json"
@@ -99,20 +119,21 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
         import json
 
         cfg = json.loads(cfg_path.read_text())
+        check_resume_flags(args, cfg, root)
         if args.budget:
             cfg["budget"] = int(args.budget)
         return run_dir, cfg
-    check_task(args.task, args.curriculum)
-    preset = get_preset(args.preset)
-    scene = args.scene or TASKS[args.task]
-    if args.task == "pointnav_tl" and not args.init:
+    opts = {k: v if (v := getattr(args, k, None)) is not None else d for k, d in RUN_DEFAULTS.items()}
+    check_task(opts["task"], opts["curriculum"])
+    preset = get_preset(opts["preset"])
+    scene = args.scene or TASKS[opts["task"]]
+    if opts["task"] == "pointnav_tl" and not args.init:
         raise AstarNavError("--task pointnav_tl fine-tunes a trained policy: pass --init RUN or --init CHECKPOINT")
-    name = args.name or f"{args.task}-{args.curriculum}-{scene}-{args.preset}-s{args.seed}"
+    name = args.name or f"{opts['task']}-{opts['curriculum']}-{scene}-{opts['preset']}-s{opts['seed']}"
     run_dir = root / "runs" / check_name(name, "run name")
-    if run_dir.exists():
-        raise AstarNavError(f"run folder {run_dir} exists: pass --resume {name} to continue it, or --name NEW")
-    cfg = {"name": name, "task": args.task, "curriculum": args.curriculum, "scene": scene, "seed": args.seed,
-           "budget": int(args.budget or preset["budget"]), "preset": preset,
+    check_free(run_dir, name)
+    cfg = {"name": name, "task": opts["task"], "curriculum": opts["curriculum"], "scene": scene,
+           "seed": opts["seed"], "budget": int(args.budget or preset["budget"]), "preset": preset,
            "init": str(resolve_init(args.init, root)) if args.init else None}
     return run_dir, cfg
 
@@ -131,6 +152,11 @@ def execute(args: Any) -> dict[str, Any]:
     t0 = time.time()
     root = data_root(args.data_root)
     run_dir, cfg = run_config(args, root)
+    with discard_unstarted(run_dir):
+        return _run(run_dir, cfg, root, t0)
+
+
+def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float) -> dict[str, Any]:
     preset, seed = cfg["preset"], int(cfg["seed"])
     require_render_device()
     torch.manual_seed(seed)
@@ -160,7 +186,7 @@ def execute(args: Any) -> dict[str, Any]:
     rl_cfg = train_cfg(env.num_actions, preset["num_steps_per_env"], preset["save_interval"],
                        ppo=preset["ppo"], run_name=cfg["name"])
     meta = {"preset": preset["name"], "scene": bundle.name, "task": cfg["task"]}
-    with open(run_dir / "train.log", "a") as log, contextlib.redirect_stdout(log):
+    with open_train_log(run_dir) as log, contextlib.redirect_stdout(log):
         runner = NavRunner(vec, rl_cfg, run_dir, meta=meta)
         last = latest_checkpoint(run_dir / "checkpoints")
         if last is not None:
@@ -196,6 +222,7 @@ def execute(args: Any) -> dict[str, Any]:
     }
     write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
                    bool(preset.get("policy_use_mu")))
+    write_json(run_dir / "metrics.json", metrics)  # the run's result stands whatever the leaderboard says
     metrics["leaderboard"] = record_run(run_dir, cfg, root, n_test)
     metrics["seconds"]["total"] = time.time() - t0
     write_json(run_dir / "metrics.json", metrics)

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from scene_import.errors import AstarNavError
 
 from .benchmarks import PreparedBenchmark
-from .errors import SubmissionRefused
+from .errors import LeaderboardError, SubmissionRefused
 from .registry import get_kind, resolve
 from .store import METRICS
 from .submission import Submission
@@ -37,6 +37,15 @@ class EvalLimits:
     max_episodes: int | None = None
     device: str = "cpu"
     progress: bool = True
+
+    def __post_init__(self) -> None:
+        """Refuse limits no evaluation can meet, before anything is played or recorded."""
+        for key in ("episode_s", "total_s", "startup_s"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise LeaderboardError(f"evaluation limit {key} = {value!r}: must be a number of seconds > 0")
+        if self.max_episodes is not None and not (isinstance(self.max_episodes, int) and self.max_episodes >= 1):
+            raise LeaderboardError(f"max_episodes = {self.max_episodes!r}: must be None (all) or >= 1")
 
 
 @dataclass

@@ -19,6 +19,7 @@ from .paths import check_name, scenes_dir
 
 FORMAT_VERSION = 1
 MAX_EXTENT_M = 200.0  # larger than any building we expect; catches meshes in mm or cm
+MIN_NAVIGABLE_M2 = 1.0  # the largest island must hold a 1 m episode (tasks.episodes.MIN_GEODESIC)
 FILES = ("scene.json", "mesh.glb", "navmap.npz")
 
 
@@ -124,6 +125,10 @@ def write_bundle(
     if not np.all(np.isfinite(extent)) or extent[:2].max() > MAX_EXTENT_M or extent[:2].max() < 0.5:
         raise SceneError(f"mesh is {extent.round(3).tolist()} m across: not a building (check --scale and --up)")
     navmap = compute_navmap(mesh, config)
+    if navmap.largest_area_m2 < MIN_NAVIGABLE_M2:
+        raise SceneError(f"the largest navigable area is {navmap.largest_area_m2:.2f} m^2, below the "
+                         f"{MIN_NAVIGABLE_M2:g} m^2 a PointNav scene needs (episodes are >= 1 m long): not a room "
+                         "(check --scale and --up)")
     with atomic_dir(final, overwrite=overwrite) as tmp:
         scene.export(tmp / "mesh.glb")
         navmap.save(tmp / "navmap.npz")

@@ -6,6 +6,7 @@ A scan folder holds ``sparse/`` (a pycolmap text model: cameras, posed images), 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,19 @@ def write_scan(
     return Path(out_dir)
 
 
+def check_frame_file(path: Path, what: str, image_name: str, size: tuple[int, int]) -> None:
+    """Raise SceneError unless ``path`` is a readable image of the COLMAP camera's ``size`` (width, height)."""
+    if not path.is_file():
+        raise SceneError(f"{path}: {what} missing for COLMAP image {image_name}")
+    try:
+        with Image.open(path) as im:
+            found = im.size
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"{path}: not a readable {what} ({exc})") from exc
+    if tuple(found) != tuple(size):
+        raise SceneError(f"{path}: {what} is {found[0]}x{found[1]} px, its COLMAP camera is {size[0]}x{size[1]}")
+
+
 def read_posed_frames(scan_dir: Path) -> list[dict]:
     """Posed RGB-D frames of a COLMAP folder: intrinsics, world->camera extrinsic, image and depth paths."""
     import pycolmap
@@ -100,16 +114,16 @@ def read_posed_frames(scan_dir: Path) -> list[dict]:
         cam = rec.cameras[image.camera_id]
         ext = np.eye(4)
         ext[:3] = np.asarray(image.cam_from_world().matrix())
-        depth = scan_dir / "depth" / image.name
-        if not depth.is_file():
-            raise SceneError(f"{depth}: depth map missing for COLMAP image {image.name}")
+        color, depth = scan_dir / "images" / image.name, scan_dir / "depth" / image.name
+        for what, path in (("image", color), ("depth map", depth)):
+            check_frame_file(path, what, image.name, (cam.width, cam.height))
         frames.append(
             {
                 "K": np.asarray(cam.calibration_matrix()),
                 "width": cam.width,
                 "height": cam.height,
                 "extrinsic": ext,
-                "color": scan_dir / "images" / image.name,
+                "color": color,
                 "depth": depth,
             }
         )
@@ -167,6 +181,8 @@ def fuse_scan(
 ) -> SceneBundle:
     """Fuse a COLMAP RGB-D folder into a mesh and write it as a bundle (source kind ``scan``)."""
     check_name(name)
+    if not (isinstance(voxel, (int, float)) and math.isfinite(voxel) and voxel > 0):
+        raise SceneError(f"TSDF voxel size {voxel!r}: must be a positive number of meters (e.g. 0.03)")
     frames = read_posed_frames(scan_dir)
     mesh = fuse_tsdf(frames, voxel)
     scene = trimesh.Scene(mesh)

@@ -5,17 +5,20 @@ from __future__ import annotations
 import argparse
 
 from benchmark.presets import PRESETS
+from benchmark.validate import positive_int
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("run", parents=[common], help="train PPO-LSTM with a curriculum and evaluate it",
                        description="Build or reuse the scene, episodes and VAE; train; evaluate on test episodes.")
-    p.add_argument("--task", default="pointnav", help="pointnav (default) or pointnav_tl (fine-tune on the "
+    # defaults (benchmark.run.RUN_DEFAULTS) are applied later, so that --resume can tell a given flag from none
+    p.add_argument("--task", default=None, help="pointnav (default) or pointnav_tl (fine-tune on the "
                    "transfer scene from --init)")
-    p.add_argument("--curriculum", default="swp10", help="pointnav, wpN, swpN, fwp or adaptive (default swp10)")
-    p.add_argument("--preset", default="cpu", choices=sorted(PRESETS), help="experiment size (default cpu)")
-    p.add_argument("--budget", type=int, default=None, metavar="STEPS", help="env steps (default: the preset's)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--curriculum", default=None, help="pointnav, wpN, swpN, fwp or adaptive (default swp10)")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="experiment size (default cpu)")
+    p.add_argument("--budget", type=positive_int, default=None, metavar="STEPS",
+                   help="env steps, >= 1 (default: the preset's; with --resume: extend the run to this many)")
+    p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--scene", default=None, help="scene name (default quantico-0, pleasant-0 for pointnav_tl)")
     p.add_argument("--name", default=None, help="run folder name under <data_root>/runs/")
     p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
@@ -35,4 +38,6 @@ def handle(args: argparse.Namespace) -> int:
     if board:
         print(f"leaderboard {board['benchmark']}: {board['status']} ({board['entries']} entries; "
               f"see `benchmark leaderboard --benchmark {board['benchmark']}`)")
+        for line in board.get("baselines", []):
+            print(f"  baseline {line}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from benchmark.validate import positive_float
 from leaderboard import DEFAULT_BENCHMARK, EvalLimits, benchmark_names, submit
 
 
@@ -43,14 +44,14 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
     add_db_option(p)
     p.add_argument(
         "--episode-timeout",
-        type=float,
+        type=positive_float,
         default=EvalLimits.episode_s,
         metavar="S",
         help="seconds one episode may take (default %(default)s)",
     )
     p.add_argument(
         "--timeout",
-        type=float,
+        type=positive_float,
         default=EvalLimits.total_s,
         metavar="S",
         help="seconds the whole evaluation may take (default %(default)s)",

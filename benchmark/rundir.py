@@ -1,0 +1,48 @@
+"""A run folder's lifecycle: claimed only when free, discarded when the job fails before training starts,
+and a training log that is written line by line (readable after a crash or ``kill -9``)."""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TextIO
+
+from scene_import.errors import AstarNavError
+
+
+def check_free(run_dir: Path, name: str) -> None:
+    """Refuse a run name whose folder exists, or whose path is taken by anything else (e.g. a dangling symlink)."""
+    if run_dir.is_symlink() and not run_dir.exists():
+        raise AstarNavError(
+            f"run folder {run_dir} is a dangling symlink (to {run_dir.readlink()}): remove it or pass --name NEW"
+        )
+    if run_dir.exists():
+        raise AstarNavError(f"run folder {run_dir} exists: pass --resume {name} to continue it, or --name NEW")
+
+
+def started(run_dir: Path) -> bool:
+    """Whether training ever began in ``run_dir`` (rsl-rl opens its TensorBoard folder when ``learn`` starts)."""
+    return (run_dir / "tensorboard").exists() or (run_dir / "checkpoints").exists()
+
+
+@contextlib.contextmanager
+def discard_unstarted(run_dir: Path) -> Iterator[None]:
+    """Remove ``run_dir`` when the job fails before training starts and this job created the folder.
+
+    A failed ``--init`` (or preparation) then leaves no ``runs/NAME`` behind to block the name or to make
+    ``--resume`` repeat the error; a run that trained keeps its folder, checkpoints and log.
+    """
+    created = not (run_dir.exists() or run_dir.is_symlink())
+    try:
+        yield
+    except BaseException:
+        if created and run_dir.is_dir() and not run_dir.is_symlink() and not started(run_dir):
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+
+
+def open_train_log(run_dir: Path) -> TextIO:
+    """``run_dir/train.log`` for appending, line-buffered: each line reaches the file when it is printed."""
+    return open(run_dir / "train.log", "a", buffering=1, encoding="utf-8")
