@@ -6,7 +6,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from leaderboard import EvalLimits, Manifest, Store, leaderboard, submit, submit_baselines
+from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
 
 TASK_BENCHMARKS = {"pointnav": "pointnav-quantico-v1", "pointnav_tl": "pointnav-tl-pleasant-v1"}
@@ -59,7 +59,11 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
         return None
     limits = EvalLimits(max_episodes=episodes)
     outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
-    submit_baselines(bench, root, limits=limits, sensor_size=int(cfg["preset"]["sensor"]))
+    try:  # the run's own entry stands whatever happens to the baselines beside it
+        baselines = [o.message for o in submit_baselines(bench, root, limits=limits,
+                                                          sensor_size=int(cfg["preset"]["sensor"]))]
+    except LeaderboardError as exc:
+        baselines = [f"baselines not submitted: {exc}"]
     with Store.open(root) as store:
         rows = leaderboard(store, bench)
-    return {"benchmark": bench, "status": outcome.status, "entries": len(rows)}
+    return {"benchmark": bench, "status": outcome.status, "entries": len(rows), "baselines": baselines}

@@ -116,10 +116,20 @@ def submit_baselines(
     seed: int = 0,
     sensor_size: int = 64,
 ) -> list[SubmitOutcome]:
-    """Submit the random and A* oracle baselines (manifests in ``<data_root>/baselines``) to a benchmark."""
+    """Submit the random and A* oracle baselines (manifests in ``<data_root>/baselines``) to a benchmark.
+
+    Both are blind (the sensor size is not part of their identity) and the oracle ignores its seed, so a
+    resubmission at another size or seed is recognised as the same entry. Played on fewer episodes than the
+    benchmark's file (``limits.max_episodes``), each is an entry of its own named for the count
+    (``random-50ep``), ranked apart from full-set entries.
+    """
+    with Store.open(root, db) as store:
+        full = prepare_benchmark(benchmark, store, root).n_episodes
+    n = full if limits is None or limits.max_episodes is None else min(full, limits.max_episodes)
+    suffix = "" if n == full else f"-{n}ep"
     out = []
     for kind, entry_name in BASELINES.items():
-        folder = data_root(root) / "baselines" / kind
+        folder = data_root(root) / "baselines" / f"{kind}{suffix}"
         folder.mkdir(parents=True, exist_ok=True)
         m = Manifest(
             agent_kind=kind,
@@ -128,7 +138,8 @@ def submit_baselines(
             code_version="baseline",
             sensor_width=sensor_size,
             sensor_height=sensor_size,
+            extra={} if n == full else {"episodes": n},
         )
         m.save(folder / "manifest.json")
-        out.append(submit(folder, entry_name, benchmark, root, db, limits=limits, seed=seed))
+        out.append(submit(folder, entry_name + suffix, benchmark, root, db, limits=limits, seed=seed))
     return out

@@ -149,8 +149,15 @@ def test_submission_is_ranked_and_resubmission_is_recognised(root):
     assert again.status == "duplicate" and again.submission_id == out.submission_id
     assert len(store.submissions(BENCH.name)) == 1
     with pytest.raises(LeaderboardError, match="already used by another checkpoint"):
-        submit(baseline(root, "oracle", seed=1), "oracle-astar", BENCH.name, root, limits=LIMITS)
+        submit(baseline(root, "test-field", seed=1), "oracle-astar", BENCH.name, root, limits=LIMITS)
     assert [e.name for e in leaderboard(store, BENCH.name)] == ["oracle-astar"]
+
+
+def test_oracle_resubmitted_with_another_seed_is_the_same_entry(root):
+    first = submit(baseline(root, "oracle"), "oracle-astar", BENCH.name, root, limits=LIMITS)
+    again = submit(baseline(root, "oracle", seed=1), "oracle-seed1", BENCH.name, root, limits=LIMITS)
+    assert again.status == "duplicate" and again.submission_id == first.submission_id
+    assert [e.name for e in leaderboard(Store.open(root), BENCH.name)].count("oracle-seed1") == 0
 
 
 @pytest.mark.parametrize(
@@ -213,11 +220,12 @@ def test_bad_input_is_refused_without_rows(root, tmp_path):
 @pytest.mark.slow
 def test_checkpoint_for_another_observation_size_is_refused(root, tmp_path):
     from agents.perception import TwinVAE, make_config, save_checkpoint
+    from tests.policy_fixtures import policy_checkpoint
 
     run = tmp_path / "run"
     run.mkdir()
     save_checkpoint(run / "vae.safetensors", TwinVAE(make_config("cpu")))  # a 64 px encoder
-    torch.save({"actor_state_dict": {"w": torch.zeros(1)}}, run / "model.pt")
+    policy_checkpoint(run / "model.pt", obs_dim=2 * 128 + 4)
     Manifest(agent_kind="policy", vae="vae.safetensors", checkpoint="model.pt", sensor_width=32, sensor_height=32).save(
         run / "manifest.json"
     )
@@ -310,3 +318,74 @@ def test_default_benchmark_holds_500_held_out_episodes(tmp_path):
     assert not pairs & {(tuple(np.round(e.start_xy, 3)), tuple(np.round(e.goal_xy, 3))) for e in train}
     again = prepare_benchmark("pointnav-quantico-v1", store, tmp_path)  # reuses the file, same hash
     assert again.episodes_sha256 == prepared.episodes_sha256
+
+
+# -- issue 15: what a hostile or unlucky user does to the board ------------------------------------------------------
+
+
+def policy_run(folder: Path, **kw) -> Path:
+    """A run folder as `benchmark run` writes it: a (random-init) 64 px VAE, a policy checkpoint, manifest.json."""
+    from agents.perception import TwinVAE, make_config, save_checkpoint
+    from benchmark.record import write_manifest
+    from tests.policy_fixtures import policy_checkpoint
+
+    folder.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(folder / "vae.safetensors", TwinVAE(make_config("cpu")))
+    ckpt = policy_checkpoint(folder / "checkpoints" / "model_0.pt", obs_dim=2 * 128 + 4, **kw)
+    cfg = {"name": folder.name, "task": "pointnav", "scene": BENCH.scene, "seed": 0, "curriculum": "swp10",
+           "preset": {"name": "cpu", "sensor": 64}}
+    write_manifest(folder, cfg, ckpt, folder / "vae.safetensors", 100, 1.0, use_mu=True)
+    return folder
+
+
+def test_nan_weights_are_recorded_as_a_failure_and_never_ranked(root, tmp_path):
+    run = policy_run(tmp_path / "nan-run", nan_weights=True)
+    out = submit(run, "nan-weights", BENCH.name, root, limits=LIMITS)
+    assert out.status == "failed" and out.result.reason == "NaN action", out.message
+    store = Store.open(root)
+    assert all(s["name"] != "nan-weights" for s in store.submissions())
+    assert any(f["name"] == "nan-weights" and f["reason"] == "NaN action" for f in store.failures())
+
+
+def test_main_job_after_a_smoke_run_records_policy_and_baselines(root, tmp_path, monkeypatch):
+    from benchmark import record
+    from leaderboard import submit_baselines
+
+    smoke = submit_baselines(BENCH.name, root, limits=EvalLimits(**{**vars(LIMITS), "max_episodes": 1}),
+                             sensor_size=32)
+    assert [o.name for o in smoke] == ["random-1ep", "oracle-astar-1ep"]
+    assert {o.status for o in smoke} == {"ranked"}
+    again = submit_baselines(BENCH.name, root, limits=EvalLimits(**{**vars(LIMITS), "max_episodes": 1}),
+                             sensor_size=64)  # blind baselines: the sensor size changes nothing
+    assert [(o.status, o.submission_id) for o in again] == [("duplicate", o.submission_id) for o in smoke]
+    monkeypatch.setitem(record.TASK_BENCHMARKS, "pointnav", BENCH.name)
+    run = policy_run(tmp_path / "main-run")
+    cfg = json.loads((run / "manifest.json").read_text())["extra"] | {"name": "main-run", "seed": 0,
+                                                                       "preset": {"sensor": 64}}
+    board = record.record_run(run, cfg, root, episodes=2)
+    assert board["status"] == "ranked" and not [b for b in board["baselines"] if "not submitted" in b]
+    names = {e.name for e in leaderboard(Store.open(root), BENCH.name)}
+    assert {"main-run", "random", "oracle-astar", "random-1ep", "oracle-astar-1ep"} <= names
+
+
+def test_eval_pins_nothing_and_an_unusable_file_is_never_pinned(tmp_path, capsys):
+    from scene_import import build_procedural
+    from tasks.episodes import save_episodes
+
+    _register_test_kinds()
+    bundle = build_procedural(BENCH.family, BENCH.scene_seed, data_root=tmp_path)
+    oracle = baseline(tmp_path, "oracle")
+    common = ["--benchmark", BENCH.name, "--data-root", str(tmp_path)]
+    wrong = make_episodes(bundle, BENCH.split, BENCH.n_episodes, BENCH.episode_seed)
+    for ep in wrong:
+        ep.scene_sha256 = "0" * 64  # episodes of another scene
+    save_episodes(BENCH.episodes_path(tmp_path), wrong)
+    assert cli_main(["eval", str(oracle), *common]) == 2
+    assert "not pinned" in capsys.readouterr().err
+    assert cli_main(["submit", str(oracle), "--name", "o", *common]) == 2
+    assert Store.open(tmp_path).benchmark(BENCH.name) is None
+    BENCH.episodes_path(tmp_path).unlink()
+    assert cli_main(["eval", str(oracle), *common]) == 0  # makes the benchmark's file, plays it, records nothing
+    capsys.readouterr()
+    store = Store.open(tmp_path)
+    assert store.benchmark(BENCH.name) is None and store.submissions() == []
