@@ -57,7 +57,10 @@ def test_foreign_class_name_in_checkpoint_never_runs(tmp_path):
     ("edit", "key"),
     [
         (lambda i: i["actor_cfg"].update(extra_layer=3), "infos.actor_cfg.extra_layer"),
-        (lambda i: i["actor_cfg"]["distribution_cfg"].update(init_logit_scale=1.0), "distribution_cfg.init_logit_scale"),
+        (
+            lambda i: i["actor_cfg"]["distribution_cfg"].update(init_logit_scale=1.0),
+            "distribution_cfg.init_logit_scale",
+        ),
         (lambda i: i["actor_cfg"].update(activation="torch.nn:Module"), "infos.actor_cfg.activation"),
         (lambda i: i["actor_cfg"].update(trunk_dims="512"), "infos.actor_cfg.trunk_dims"),
         (lambda i: i["signature"].update(obs_dim=-1), "infos.signature.obs_dim"),

@@ -106,8 +106,17 @@ def test_gzip_header_then_garbage_is_a_clear_episode_file_error(tmp_path):
 
 
 def run_args(**kw) -> argparse.Namespace:
-    base = {"task": None, "curriculum": None, "preset": "smoke", "budget": None, "seed": None, "scene": None,
-            "name": "r1", "init": None, "resume": None}
+    base = {
+        "task": None,
+        "curriculum": None,
+        "preset": "smoke",
+        "budget": None,
+        "seed": None,
+        "scene": None,
+        "name": "r1",
+        "init": None,
+        "resume": None,
+    }
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -163,3 +172,14 @@ def test_flat_one_triangle_mesh_is_refused_at_import(tmp_path):
     with pytest.raises(SceneError, match=r"largest navigable area is 0\.\d\d m\^2, below the 1 m\^2"):
         import_mesh(tmp_path / "tri.obj", "tri", data_root=tmp_path)
     assert not (tmp_path / "scenes" / "tri").exists()
+
+
+def test_failed_init_leaves_no_run_folder_behind(tmp_path, capsys):
+    """The real main job (smoke preset, a scene no benchmark uses) with an --init checkpoint of another model."""
+    from tests.policy_fixtures import policy_checkpoint
+
+    init = policy_checkpoint(tmp_path / "other" / "model_3.pt")  # a valid checkpoint of a much smaller network
+    argv = ["run", "--preset", "smoke", "--scene", "quantico-1", "--name", "tl1", "--init", str(init)]
+    assert cli_main([*argv, "--data-root", str(tmp_path / "data")]) == 2
+    assert "is for another model" in capsys.readouterr().err
+    assert not (tmp_path / "data" / "runs" / "tl1").exists()  # the name is free again, nothing to --resume

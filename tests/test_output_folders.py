@@ -44,7 +44,12 @@ def test_leaderboard_html_never_replaces_a_file_the_data_root_or_a_foreign_folde
     foreign = tmp_path / "photos"
     foreign.mkdir()
     (foreign / "cat.jpg").write_bytes(b"\xff\xd8")
-    for target, why in ((precious, "not a folder"), (root, "data root"), (tmp_path, "data root"), (foreign, "did not make")):
+    for target, why in (
+        (precious, "not a folder"),
+        (root, "data root"),
+        (tmp_path, "data root"),
+        (foreign, "did not make"),
+    ):
         assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(target)]) == 2
         assert why in capsys.readouterr().err
     assert precious.read_text() == "keep me" and (foreign / "cat.jpg").is_file()
