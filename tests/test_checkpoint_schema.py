@@ -31,8 +31,12 @@ def exploit(marker: Path):
 
 
 def policy_submission(folder: Path, **kw) -> Path:
-    """A run-like folder: manifest.json naming model.pt (a 64 px VAE is named but never reached when refused)."""
-    policy_checkpoint(folder / "model.pt", **kw)
+    """A run-like folder as `benchmark run` writes it: a real (random-init) 64 px VAE, model.pt, manifest.json."""
+    from agents.perception import TwinVAE, make_config, save_checkpoint
+
+    folder.mkdir(parents=True)
+    save_checkpoint(folder / "vae.safetensors", TwinVAE(make_config("cpu")))
+    policy_checkpoint(folder / "model.pt", obs_dim=2 * 128 + 4, **kw)
     Manifest(agent_kind="policy", vae="vae.safetensors", checkpoint="model.pt").save(folder / "manifest.json")
     return folder
 
