@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from leaderboard import EvalLimits, Manifest, Store, leaderboard, submit, submit_baselines
+from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
 
 TRAJECTORIES = 24  # test trajectories kept for the run's plot
@@ -62,10 +62,15 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
-    submit_baselines(bench, root, limits=limits, sensor_size=int(cfg["preset"]["sensor"]))
+    try:  # the run's own entry stands whatever happens to the baselines beside it
+        baselines = [o.message for o in submit_baselines(bench, root, limits=limits,
+                                                          sensor_size=int(cfg["preset"]["sensor"]))]
+    except LeaderboardError as exc:
+        baselines = [f"baselines not submitted: {exc}"]
     with Store.open(root) as store:
         rows = leaderboard(store, bench)
-    out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows)}
+    out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows),
+                           "baselines": baselines}
     if outcome.result is not None and outcome.result.ok:
         out["episodes"], out["trajectories"] = run_view(outcome.result.episodes, outcome.result.trajectories)
     return out
