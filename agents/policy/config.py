@@ -103,6 +103,6 @@ def model_signature(cfg: dict, obs_dim: int) -> dict[str, Any]:
         "trunk_dims": list(actor["trunk_dims"]),
         "rnn_hidden_dim": int(actor["rnn_hidden_dim"]),
         "head_dims": list(actor["hidden_dims"]),
-        "shared_trunk": cfg["algorithm"]["class_name"] == SHARED_PPO_CLASS,
+        "shared_trunk": actor.get("class_name") == SHARED_ACTOR_CLASS,
         **{k: int(actor.get(k, 0)) for k in DEFAULT_INPUTS},
     }

@@ -1,0 +1,68 @@
+"""The paper's shared trunk in rsl-rl: one trunk pass per rollout step, one copy of each parameter in the optimizer,
+both losses training the trunk, and the rollout's hidden state untouched by the bootstrap value."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import pytest
+import torch
+
+from agents.policy.config import train_cfg
+from agents.policy.model import PaperRNNModel
+from agents.policy.perf import RandomObsVecEnv
+from agents.policy.runner import NavRunner
+from agents.policy.shared import SharedTrunkActor, ValueHead
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def make_runner(shared: bool = True) -> NavRunner:
+    torch.manual_seed(0)
+    env = RandomObsVecEnv(4)
+    cfg = train_cfg(3, 8, save_interval=10**9, ppo={"num_mini_batches": 2, "num_learning_epochs": 1},
+                    shared_trunk=shared)
+    with contextlib.redirect_stdout(io.StringIO()):
+        return NavRunner(env, cfg, None)
+
+
+def test_critic_is_a_head_on_the_actor_trunk_with_each_parameter_once():
+    runner = make_runner()
+    actor, critic = runner.alg.actor, runner.alg.critic
+    assert isinstance(actor, SharedTrunkActor) and isinstance(critic, ValueHead)
+    head = sum(p.numel() for p in critic.parameters())
+    assert head == 256 * 256 + 256 + 256 + 1  # FC256-tanh -> value, nothing of the trunk
+    in_optimizer = [p for g in runner.alg.optimizer.param_groups for p in g["params"]]
+    assert len({id(p) for p in in_optimizer}) == len(in_optimizer)
+    separate = make_runner(shared=False)
+    n = lambda r: sum(p.numel() for p in r.alg.actor.parameters()) + sum(  # noqa: E731
+        p.numel() for p in r.alg.critic.parameters())
+    assert n(runner) < 0.6 * n(separate)
+
+
+def test_one_trunk_pass_per_step_and_the_value_trains_the_trunk(monkeypatch):
+    runner = make_runner()
+    calls = []
+    real = PaperRNNModel.get_latent
+    monkeypatch.setattr(PaperRNNModel, "get_latent", lambda self, *a, **k: (calls.append(1), real(self, *a, **k))[1])
+    obs = runner.env.get_observations()
+    with torch.inference_mode():
+        runner.alg.act(obs)
+    assert len(calls) == 1  # the value head reused the actor's pass
+    runner.alg.actor.reset()
+    runner.alg.critic(runner.env._draw()).sum().backward()  # the value alone reaches the trunk and the LSTM
+    assert all(p.grad is not None and bool(p.grad.abs().sum() > 0) for p in runner.alg.actor.trunk.parameters())
+    assert all(p.grad is None for p in runner.alg.actor.mlp.parameters())  # not the policy head
+
+
+def test_bootstrap_value_leaves_the_rollout_hidden_state():
+    runner = make_runner()
+    alg = runner.alg
+    with torch.inference_mode():
+        alg.act(runner.env.get_observations())
+        h = tuple(t.clone() for t in alg.actor.get_hidden_state())
+        saved = alg.critic.get_hidden_state()
+        alg.critic(runner.env._draw())  # other observations: the trunk runs and advances the LSTM
+        alg.critic.reset(hidden_state=saved)
+    assert all(torch.equal(a, b) for a, b in zip(h, alg.actor.get_hidden_state(), strict=True))
