@@ -6,11 +6,11 @@ where ManiSkill's ``physx_cpu`` holds one env, it steps ``num_envs`` env instanc
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from scene_import import SceneBundle
 
+from .episode_order import EpisodeOrder
 from .errors import TaskError
 from .goals import GoalProvider
 from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, PointNavTLEnv, resolve_episodes
@@ -38,23 +38,14 @@ class PointNavVecEnv:
         self.max_episode_steps = MAX_EPISODE_STEPS
         self.shuffle = shuffle
         self._seed = seed
-        self._rng = np.random.default_rng(seed)
-        self._cursor = 0
-
-    def _pick(self, n: int) -> list[int]:
-        """Next episode indices: random (train) or in file order, cycling (evaluation)."""
-        if self.shuffle:
-            return self._rng.integers(0, len(self.episodes), size=n).tolist()
-        out = [(self._cursor + k) % len(self.episodes) for k in range(n)]
-        self._cursor += n
-        return out
+        self.order = EpisodeOrder(len(self.episodes), shuffle, seed)
+        self._pick = self.order.next
 
     def reset(self, seed: int | None = None) -> tuple[dict, dict]:
         """Reset every env to a new episode; ``seed`` restarts the episode order."""
         if seed is not None:
             self._seed = int(seed)
-            self._rng = np.random.default_rng(self._seed)
-            self._cursor = 0
+            self.order.restart(self._seed)
         obs, infos = [], []
         for k, env in enumerate(self.envs):
             o, i = env.reset(seed=self._seed + k, options={"episode_index": self._pick(env.num_envs)})

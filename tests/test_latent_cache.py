@@ -134,3 +134,45 @@ def test_cached_env_plays_the_rendered_env_step_for_step(home):
     rendered.close()
     assert o_c["posterior"].shape == (2, 4, cache.nz)
     assert float(cached.core.collisions.sum() + cached.core.path.sum()) > 0
+
+
+@pytest.mark.slow
+def test_a_policy_trained_on_the_cache_scores_the_same_rendered(home):
+    """Train on cached latents (0.25 m lattice), then play the same held-out episodes on the cache and rendered:
+    the SPLs agree (the full-size figure, 500 episodes, is in the README)."""
+    import contextlib
+    import io
+
+    from agents.baselines import RandomAgent
+    from agents.evaluate import evaluate
+    from agents.policy import NavRunner, NavVecEnv, PolicyAgent, train_cfg
+    from benchmark.presets import get_preset
+
+    root, bundle, vae, encoder, _ = home
+    cache = open_cache(bundle, vae, encoder, LatticeSpec(spacing=0.25), rebuild=True, progress=False)
+    pool = make_episodes(bundle, "train", 600, seed=1)
+    short = [e for e in pool if 1.0 <= e.geodesic_distance <= 4.0]
+    train, test = short[:-48], short[-48:]
+    env = CachedPointNavEnv(bundle, train, cache, 16, seed=0)
+    env.max_episode_steps = 100
+    vec = NavVecEnv(env, encoder, None, 100, seed=0)
+    cfg = train_cfg(3, 32, save_interval=10**6, ppo=get_preset("smoke")["ppo"])
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = NavRunner(vec, cfg, None)
+        runner.learn(100)
+
+    def score(agent, cached: bool) -> dict:
+        env = (CachedPointNavEnv(bundle, test, cache, 4, seed=0, shuffle=False, snap_yaw=False) if cached else
+               make_env(scene=bundle.name, episodes=test, split="test", num_envs=4, sensor_width=SIZE,
+                        sensor_height=SIZE, data_root=root, seed=0, shuffle=False))
+        env.max_episode_steps = 100
+        out = evaluate(env, agent, len(test), seed=0, progress=False).summary()
+        env.close()
+        return out
+
+    policy = PolicyAgent(runner.alg.get_policy(), encoder)
+    on_cache, rendered = score(policy, True), score(policy, False)
+    random = score(RandomAgent(3, seed=0), False)
+    print(f"SPL cached {on_cache['spl']:.3f} rendered {rendered['spl']:.3f} random {random['spl']:.3f}")
+    assert rendered["success"] >= random["success"] + 0.3  # it learned, so the comparison means something
+    assert abs(on_cache["spl"] - rendered["spl"]) <= 0.06

@@ -109,7 +109,7 @@ def test_ppo_lstm_beats_random_on_short_episodes(home):
     _, bundle, train, test = home
     preset = get_preset("smoke")
     curriculum = make_curriculum("pointnav", bundle.navmap)
-    vec = make_vec(home, curriculum, train, num_envs=preset["num_envs"])
+    vec = make_vec(home, curriculum, train, num_envs=preset["rendered_envs"])
     vec.env.max_episode_steps = vec.max_episode_length = 100  # short episodes: 1-4 m geodesic
     cfg = train_cfg(vec.num_categories, preset["num_steps_per_env"], save_interval=10**6, ppo=preset["ppo"])
     runner = quiet(NavRunner, vec, cfg, None)

@@ -13,12 +13,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 import torch
 
 from agents.perception.latent_cache import LatentCache
 from scene_import import SceneBundle
 from tasks import Episode, GoalProvider
+from tasks.episode_order import EpisodeOrder
 from tasks.errors import TaskError
 from tasks.goals import FinalGoalProvider
 from tasks.nav_core import NavCore
@@ -50,21 +50,12 @@ class CachedPointNavEnv:
         self.goal_provider = goal_provider or FinalGoalProvider()
         self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY)
         self.steps = torch.zeros(self.num_envs)
-        self.shuffle, self.snap_yaw = shuffle, snap_yaw
-        self._rng = np.random.default_rng(seed)
-        self._cursor = 0
+        self.snap_yaw = snap_yaw
+        self.order = EpisodeOrder(len(episodes), shuffle, seed)
         self._yaw_step = 2 * math.pi / cache.lattice.spec.headings
 
-    def _pick(self, n: int) -> list[int]:
-        """Next episode indices: random (training) or in file order, cycling (evaluation)."""
-        if self.shuffle:
-            return self._rng.integers(0, len(self.episodes), size=n).tolist()
-        out = [(self._cursor + k) % len(self.episodes) for k in range(n)]
-        self._cursor += n
-        return out
-
     def _begin(self, envs: list[int]) -> None:
-        picks = self._pick(len(envs))
+        picks = self.order.next(len(envs))
         eps = [self.episodes[k] for k in picks]
         yaws = [round(ep.start_yaw / self._yaw_step) * self._yaw_step if self.snap_yaw else ep.start_yaw
                 for ep in eps]
@@ -78,8 +69,7 @@ class CachedPointNavEnv:
 
     def reset(self, seed: int | None = None) -> tuple[dict, dict]:
         if seed is not None:
-            self._rng = np.random.default_rng(int(seed))
-            self._cursor = 0
+            self.order.restart(int(seed))
         self._begin(list(range(self.num_envs)))
         return self.observe(), {"positions": self.core.pos.clone(), "yaw": self.core.yaw.clone(),
                                 "episode_index": self.core.episode_idx.clone()}

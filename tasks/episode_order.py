@@ -1,0 +1,24 @@
+"""Which episode an env plays next: random draws (training) or the file's order, cycling (evaluation)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class EpisodeOrder:
+    """``next(n)``: the next ``n`` episode indices out of ``count``; ``restart(seed)`` starts the order again."""
+
+    def __init__(self, count: int, shuffle: bool = True, seed: int = 0) -> None:
+        self.count, self.shuffle = int(count), bool(shuffle)
+        self.restart(seed)
+
+    def restart(self, seed: int) -> None:
+        self._rng = np.random.default_rng(int(seed))
+        self._cursor = 0
+
+    def next(self, n: int) -> list[int]:
+        if self.shuffle:
+            return self._rng.integers(0, self.count, size=n).tolist()
+        out = [(self._cursor + k) % self.count for k in range(n)]
+        self._cursor += n
+        return out
