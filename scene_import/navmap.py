@@ -195,8 +195,11 @@ def inside_solids(
 ) -> np.ndarray:
     """Cells whose centre lies inside a solid in the horizontal section at height ``z``.
 
-    Along each grid row, the nearest section crossing on both sides is looked at: a point inside a
-    solid sees the back of the faces around it (their normals point away from it).
+    Along each grid row two tests are made. The nearest section crossing on both sides: a point inside a
+    solid sees the back of the faces around it (their normals point away from it); this holds for open
+    surfaces too (scans). And the winding number, counted from the left and from the right: a point
+    inside a closed solid that overlaps another (a block pushed into a wall, a counter or plinth modelled
+    from below the floor through the slab) has entered more solids than it has left, from both sides.
     """
     inside = np.zeros(shape, dtype=bool)
     lines, faces = trimesh.intersections.mesh_plane(mesh, [0, 0, 1], [0, 0, z], return_faces=True)
@@ -221,8 +224,19 @@ def inside_solids(
         has_r, has_l = k < len(cx), k > 0
         right_back[has_r] = cn[k[has_r]] > 0
         left_back[has_l] = cn[k[has_l] - 1] < 0
-        inside[:, j] = right_back & left_back
+        half_open = ((d0 > 0) != (d1 > 0))[cross][order]  # a vertex on the row counts once
+        inside[:, j] = (right_back & left_back) | winding_inside(cx[half_open], cn[half_open], xs)
     return inside
+
+
+def winding_inside(cx: np.ndarray, cn: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """Whether points ``xs`` on a row lie inside closed solids, given the sorted crossings ``cx`` and the
+    x-components ``cn`` of their faces' outward normals: entered more than left, counting from either end."""
+    step = np.where(cn < 0, 1, np.where(cn > 0, -1, 0))  # moving along +x: a face pointing back is an entry
+    depth = np.concatenate([[0], np.cumsum(step)])
+    k = np.searchsorted(cx, xs)
+    from_left, from_right = depth[k], depth[k] - depth[-1]
+    return (from_left > 0) & (from_right > 0)
 
 
 def clearance(

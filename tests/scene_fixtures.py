@@ -43,3 +43,11 @@ def two_rooms(door_width: float) -> trimesh.Scene:
     b = room_parts(3, 0, 6, 3, [0.2, 0.2, 0.8, 1.0])
     b = [p for p in b if not (p.bounds[1][0] <= 3 + T + 1e-6 and p.bounds[0][0] >= 3 - 1e-6)]  # no 2nd west wall
     return trimesh.Scene(a + b)
+
+
+def two_rooms_with_sunken_block(door_width: float = 0.9) -> trimesh.Scene:
+    """``two_rooms`` plus a closed block modelled from 0.3 m below the floor to the ceiling, pushed into room
+    A's west wall: it overlaps the wall and the floor slab, occupying x 0.1..1.0, y 1.0..2.0 of the room."""
+    scene = two_rooms(door_width)
+    scene.add_geometry(box((-0.2, 1.0, -0.3), (1.0, 2.0, H), material([0.6, 0.5, 0.3, 1.0])))
+    return scene

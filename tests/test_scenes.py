@@ -23,7 +23,7 @@ from scene_import.navmap import NavMapConfig
 from scene_import.procedural import build_home
 from scene_import.sapien_scene import BundleViewer
 from scene_import.sources import Y_UP_TO_Z_UP
-from tests.scene_fixtures import box_room_with_pillar, two_rooms
+from tests.scene_fixtures import T, box_room_with_pillar, two_rooms, two_rooms_with_sunken_block
 
 
 @pytest.fixture(scope="module")
@@ -109,6 +109,18 @@ def test_narrow_doorway_disconnects_rooms():
     a, b = np.array([1.5, 1.5]), np.array([4.5, 1.5])
     assert narrow.island_at(a) != narrow.island_at(b)
     assert wide.island_at(a) == wide.island_at(b) > 0
+
+
+def test_inside_of_a_solid_overlapping_a_wall_and_the_floor_is_an_obstacle():
+    """A block modelled from below the floor and pushed into a wall: its inside is no island of its own."""
+    r = NavMapConfig().agent_radius
+    plain = compute_navmap(as_mesh(two_rooms(door_width=0.9)))
+    nav = compute_navmap(as_mesh(two_rooms_with_sunken_block(door_width=0.9)))
+    assert nav.islands.max() == 1
+    assert not nav.is_free(np.array([[0.5, 1.5]]))[0]
+    # the block removes its inside part (x 0.1..1.0 beside the wall's clearance strip) grown by the radius
+    removed = (1.0 + r - (T + r)) * (1.0 + 2 * r) - 2 * r**2 * (1 - np.pi / 4)
+    assert abs((plain.area_m2 - nav.area_m2) - removed) < 0.03
 
 
 def test_y_up_and_z_up_copies_give_the_same_map(tmp_path):
