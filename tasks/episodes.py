@@ -22,6 +22,7 @@ from scene_import.paths import existing_file
 
 from .errors import TaskError
 from .metrics import SUCCESS_DISTANCE
+from .snap import SNAP_TOLERANCE, Snapper, SnapReport
 
 SPLITS = ("train", "val", "test")
 MIN_GEODESIC = 1.0  # meters, Habitat's lower bound
@@ -165,8 +166,50 @@ def save_episodes(path: str | Path, episodes: list[Episode]) -> Path:
     return path
 
 
-def load_episodes(path: str | Path, bundle: SceneBundle | None = None) -> list[Episode]:
-    """Read a ``pointnav_v1`` JSON(.gz) file; with ``bundle``, check scene and that points are navigable."""
+def load_episodes(
+    path: str | Path, bundle: SceneBundle | None = None, snap_tolerance: float = SNAP_TOLERANCE
+) -> list[Episode]:
+    """Read a ``pointnav_v1`` JSON(.gz) file; with ``bundle``, check the scene and the points (see import_episodes)."""
+    if bundle is None:
+        return read_episodes(path)
+    return import_episodes(path, bundle, snap_tolerance)[0]
+
+
+def import_episodes(
+    path: str | Path, bundle: SceneBundle, snap_tolerance: float = SNAP_TOLERANCE
+) -> tuple[list[Episode], SnapReport]:
+    """Episodes of a file checked against ``bundle``: its scene, starts and goals on the navigable map (one off
+    it by at most ``snap_tolerance`` m snaps to the nearest free cell, its geodesic distance measured again;
+    farther, the episode is refused by id), start and goal on one island."""
+    if not (math.isfinite(snap_tolerance) and snap_tolerance >= 0):
+        raise TaskError(f"snap tolerance must be a distance >= 0 m, got {snap_tolerance}")
+    episodes = read_episodes(path)
+    snapper, report = Snapper(bundle.navmap), SnapReport(len(episodes), snap_tolerance)
+    for ep in episodes:
+        check_scene(Path(path), ep, bundle)
+        moved = False
+        for what in ("start", "goal"):
+            xy, dist = snapper.snap(getattr(ep, f"{what}_xy"))
+            if dist > snap_tolerance:
+                raise TaskError(
+                    f"{path}: episode {ep.episode_id}: {what} {np.round(getattr(ep, f'{what}_xy'), 3).tolist()} is "
+                    f"off the navigable map of scene {bundle.name!r} by {dist:.2f} m (snap tolerance "
+                    f"{snap_tolerance:g} m)"
+                )
+            if dist > 0:
+                setattr(ep, f"{what}_xy", xy)
+                report.add(ep.episode_id, what, dist)
+                moved = True
+        check_island(Path(path), ep, bundle)
+        if moved:
+            ep.info["snapped_m"] = report.snapped[ep.episode_id]
+            ep.info.setdefault("source_geodesic_distance", ep.geodesic_distance)
+            ep.geodesic_distance = float(DistanceField(bundle.navmap, ep.goal_xy)(ep.start_xy))
+    return episodes, report
+
+
+def read_episodes(path: str | Path) -> list[Episode]:
+    """Parse a ``pointnav_v1`` JSON(.gz) file (ours or Habitat's), checking nothing against a scene."""
     path = existing_file(path, "episodes file")
     try:
         raw = path.read_bytes()
@@ -184,14 +227,11 @@ def load_episodes(path: str | Path, bundle: SceneBundle | None = None) -> list[E
             raise TaskError(f"{path}: malformed episode #{i} ({type(exc).__name__}: {exc})") from exc
     if not episodes:
         raise TaskError(f"{path}: the episodes file holds no episodes")
-    if bundle is not None:
-        for ep in episodes:
-            check_episode(path, ep, bundle)
     return episodes
 
 
-def check_episode(path: Path, ep: Episode, bundle: SceneBundle) -> None:
-    """Raise TaskError if ``ep`` belongs to another scene or its start/goal is off the navigable map."""
+def check_scene(path: Path, ep: Episode, bundle: SceneBundle) -> None:
+    """Raise TaskError if ``ep`` belongs to another scene."""
     source_stem = Path(str(bundle.meta.get("source", {}).get("path", ""))).name.split(".")[0]
     if ep.scene_sha256:
         other = ep.scene_sha256 != bundle.sha256
@@ -202,13 +242,11 @@ def check_episode(path: Path, ep: Episode, bundle: SceneBundle) -> None:
             f"{path}: episode {ep.episode_id} is for scene {ep.scene!r}"
             f"{' (mesh sha256 ' + ep.scene_sha256[:12] + ')' if ep.scene_sha256 else ''}, not {bundle.name!r}"
         )
+
+
+def check_island(path: Path, ep: Episode, bundle: SceneBundle) -> None:
+    """Raise TaskError if the start and goal of ``ep`` (both on free cells) lie on different islands."""
     nav = bundle.navmap
-    for what, xy in (("start", ep.start_xy), ("goal", ep.goal_xy)):
-        if not bool(nav.is_free(xy)):
-            raise TaskError(
-                f"{path}: episode {ep.episode_id}: {what} {np.round(xy, 3).tolist()} is off the "
-                f"navigable map of scene {bundle.name!r}"
-            )
     if nav.island_at(ep.start_xy) != nav.island_at(ep.goal_xy):
         raise TaskError(f"{path}: episode {ep.episode_id}: start and goal lie on different islands")
 

@@ -129,3 +129,57 @@ def test_cli_episodes_make(homes, capsys):
     assert len(eps) == 4 and eps[0].info["split"] == "val"
     assert cli_main(["episodes", "make", "--scene", "nowhere", "--data-root", str(root)]) == 2
     assert "unknown scene 'nowhere'" in capsys.readouterr().err
+
+
+def habitat_record(episode_id: str, scene_id: str, start, goal, floor: float = 0.0) -> dict:
+    """A habitat-lab pointnav_v1 record (y-up positions, [x, y, z, w] rotation) for our z-up xy points."""
+    return {
+        "episode_id": episode_id, "scene_id": scene_id,
+        "start_position": [start[0], floor, -start[1]], "start_rotation": [0.0, 0.0, 0.0, 1.0],
+        "goals": [{"position": [goal[0], floor, -goal[1]], "radius": 0.2}],
+        "info": {"geodesic_distance": 3.0},
+    }
+
+
+def test_habitat_points_just_off_the_navmap_snap_and_far_ones_are_refused(tmp_path, capsys):
+    """The box room's free space is x 0.1..3.9, y 0.1..2.9 (walls at 0 and 4, agent radius 0.1 m)."""
+    from scene_import import import_mesh
+    from tasks.episodes import import_episodes
+    from tests.scene_fixtures import box_room_with_pillar
+
+    box_room_with_pillar().export(tmp_path / "room.glb")
+    room = import_mesh(tmp_path / "room.glb", "room", data_root=tmp_path)
+    scene_id = "data/scene_datasets/room/room.glb"
+    near = [
+        habitat_record("a", scene_id, (0.0, 1.0), (3.5, 2.5)),  # start 0.1 m inside the west wall's clearance
+        habitat_record("b", scene_id, (3.5, 0.5), (3.5, 3.0)),  # goal 0.1 m off, by the north wall
+        habitat_record("c", scene_id, (1.0, 1.0), (3.0, 1.0)),  # both on the map
+    ]
+    (tmp_path / "near.json").write_text(json.dumps({"episodes": near}))
+    episodes, report = import_episodes(tmp_path / "near.json", room)
+    assert set(report.snapped) == {"a", "b"} and 0.1 <= report.farthest < 0.16
+    assert "2 of 3 episodes snapped" in report.summary()
+    for ep in episodes:
+        assert room.navmap.is_free(ep.start_xy) and room.navmap.is_free(ep.goal_xy)
+    assert np.linalg.norm(episodes[0].start_xy - [0.0, 1.0]) < 0.16
+    assert episodes[0].geodesic_distance == pytest.approx(geodesic_distance(room.navmap, episodes[0].start_xy,
+                                                                            episodes[0].goal_xy))
+    assert episodes[2].start_xy.tolist() == [1.0, 1.0] and "snapped_m" not in episodes[2].info
+    # the CLI says how many snapped and writes our file, which loads again without snapping
+    root = str(tmp_path)
+    out = tmp_path / "ours.json.gz"
+    args = ["episodes", "import", str(tmp_path / "near.json"), "--scene", "room", "--out", str(out)]
+    assert cli_main([*args, "--data-root", root]) == 0
+    assert "2 of 3 episodes snapped" in capsys.readouterr().out
+    assert len(import_episodes(out, room)[1].snapped) == 0
+    # 1 m off: refused, naming the episode; a wider tolerance (the flag) lets it in
+    far = [*near, habitat_record("far-7", scene_id, (-0.9, 1.0), (3.0, 1.0))]
+    (tmp_path / "far.json").write_text(json.dumps({"episodes": far}))
+    with pytest.raises(TaskError, match=r"episode far-7: start \[-0.9, 1.0\] is off the navigable map .* by 1.0"):
+        import_episodes(tmp_path / "far.json", room)
+    assert cli_main(["episodes", "import", str(tmp_path / "far.json"), "--scene", "room", "--out",
+                     str(tmp_path / "not-written.json"), "--data-root", root]) == 2
+    assert "far-7" in capsys.readouterr().err and not (tmp_path / "not-written.json").exists()
+    assert len(import_episodes(tmp_path / "far.json", room, snap_tolerance=1.5)[1].snapped) == 3
+    with pytest.raises(TaskError, match="snap tolerance"):
+        import_episodes(tmp_path / "near.json", room, snap_tolerance=-1)

@@ -1,4 +1,4 @@
-"""``benchmark episodes make``: sample PointNav episodes for a scene into a Habitat pointnav_v1 file."""
+"""``benchmark episodes make|import``: sample PointNav episodes for a scene, or import a Habitat pointnav_v1 file."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from pathlib import Path
 
 from scene_import import SceneBundle
 from scene_import.paths import check_name
-from tasks.episodes import SPLITS, default_episodes_path, make_episodes, save_episodes
+from tasks.episodes import SPLITS, default_episodes_path, import_episodes, make_episodes, save_episodes
 from tasks.errors import TaskError
+from tasks.snap import SNAP_TOLERANCE
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -19,16 +20,50 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     make.add_argument("--split", choices=SPLITS, default="train", help="episode split (default: train)")
     make.add_argument("-n", "--num", type=int, default=500, help="number of episodes (default: 500)")
     make.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    make.add_argument("--out", default=None, metavar="FILE",
-                      help="output .json or .json.gz (default: <scene>/episodes/<split>.json.gz)")
+    make.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="output .json or .json.gz (default: <scene>/episodes/<split>.json.gz)",
+    )
     make.set_defaults(func=make_command)
+    imp = verbs.add_parser("import", parents=[common], help="check a Habitat pointnav_v1 file against a scene")
+    imp.add_argument("file", help="Habitat pointnav_v1 .json or .json.gz (y-up positions)")
+    imp.add_argument("--scene", required=True, help="scene bundle name")
+    imp.add_argument("--split", choices=SPLITS, default="train", help="episode split (default: train)")
+    imp.add_argument(
+        "--snap-tolerance",
+        type=float,
+        default=SNAP_TOLERANCE,
+        metavar="M",
+        help=f"a start or goal at most M meters off the navigable map snaps onto it (default {SNAP_TOLERANCE:g})",
+    )
+    imp.add_argument(
+        "--out", default=None, metavar="FILE", help="output file (default: <scene>/episodes/<split>.json.gz)"
+    )
+    imp.set_defaults(func=import_command)
+
+
+def output_path(args: argparse.Namespace, bundle: SceneBundle) -> Path:
+    """``--out`` or the split's default file; the name must end in .json or .json.gz."""
+    out = Path(args.out).expanduser() if args.out else default_episodes_path(bundle, args.split)
+    if not (out.name.endswith(".json") or out.name.endswith(".json.gz")):
+        raise TaskError(f"--out {out}: the file name must end in .json or .json.gz")
+    return out
 
 
 def make_command(args: argparse.Namespace) -> int:
     bundle = SceneBundle.load(check_name(args.scene), args.data_root)
-    out = Path(args.out).expanduser() if args.out else default_episodes_path(bundle, args.split)
-    if not (out.name.endswith(".json") or out.name.endswith(".json.gz")):
-        raise TaskError(f"--out {out}: the file name must end in .json or .json.gz")
+    out = output_path(args, bundle)
     episodes = make_episodes(bundle, args.split, args.num, args.seed, progress=True)
+    print(save_episodes(out, episodes))
+    return 0
+
+
+def import_command(args: argparse.Namespace) -> int:
+    bundle = SceneBundle.load(check_name(args.scene), args.data_root)
+    out = output_path(args, bundle)
+    episodes, report = import_episodes(args.file, bundle, args.snap_tolerance)
+    print(report.summary())
     print(save_episodes(out, episodes))
     return 0
