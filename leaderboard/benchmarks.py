@@ -45,10 +45,13 @@ class BenchmarkDef:
     episode_maker: str = "tasks.episodes:make_episodes"
     episode_saver: str = "tasks.episodes:save_episodes"
     description: str = ""
+    episodes_file: str = ""  # a benchmark added on a scene: its own file name beside the split files
+    episodes_sha256: str = ""  # fixed when the benchmark was added: any other file is refused
 
     def episodes_path(self, root: str | Path | None = None) -> Path:
-        """``<scenes>/<scene>/episodes/<split>.json.gz`` (where ``benchmark episodes make`` writes)."""
-        return scenes_dir(root) / self.scene / "episodes" / f"{self.split}.json.gz"
+        """``<scenes>/<scene>/episodes/<split>.json.gz`` (where ``benchmark episodes make`` writes), or the
+        added benchmark's own ``episodes_file`` there."""
+        return scenes_dir(root) / self.scene / "episodes" / (self.episodes_file or f"{self.split}.json.gz")
 
     def protocol(self) -> dict[str, Any]:
         return {
@@ -83,15 +86,23 @@ def register_benchmark_def(bench: BenchmarkDef) -> None:
     _BENCHMARKS[bench.name] = bench
 
 
-def benchmark_names() -> list[str]:
-    return sorted(_BENCHMARKS)
+def benchmark_names(root: str | Path | None = None) -> list[str]:
+    """Built-in and registered benchmarks, and those added on scenes of the data root."""
+    from .custom import added_names
+
+    return sorted(set(_BENCHMARKS) | set(added_names(root)))
 
 
-def get_benchmark(name: str) -> BenchmarkDef:
-    try:
+def get_benchmark(name: str, root: str | Path | None = None) -> BenchmarkDef:
+    """A benchmark by name: built-in or registered, else one added on a scene of the data root."""
+    if name in _BENCHMARKS:
         return _BENCHMARKS[name]
-    except KeyError:
-        raise LeaderboardError(f"unknown benchmark {name!r}; known: {', '.join(benchmark_names())}") from None
+    from .custom import load_added
+
+    added = load_added(name, root)
+    if added is None:
+        raise LeaderboardError(f"unknown benchmark {name!r}; known: {', '.join(benchmark_names(root))}")
+    return added
 
 
 @dataclass(frozen=True)
@@ -143,9 +154,15 @@ def prepare_benchmark(
     name: str, store: Any, root: str | Path | None = None, create: bool = True
 ) -> PreparedBenchmark:
     """Check (and on first use create and record) a benchmark's scene and test episode file."""
-    bench = get_benchmark(name)
+    bench = get_benchmark(name, root)
     path = bench.episodes_path(root)
     recorded = store.benchmark(bench.name)
+    if not path.is_file() and bench.episodes_sha256:
+        raise LeaderboardError(
+            f"{path}: test episodes of benchmark {bench.name!r} are missing (fixed at creation with sha256 "
+            f"{bench.episodes_sha256[:12]}...); regenerate them with `benchmark episodes make --scene {bench.scene} "
+            f"--split {bench.split} -n {bench.n_episodes} --seed {bench.episode_seed} --out {path}`"
+        )
     if not path.is_file():
         if recorded is not None:
             raise LeaderboardError(
@@ -167,5 +184,10 @@ def prepare_benchmark(
             f"--seed {bench.episode_seed}`"
         )
     sha = sha256_file(path)
+    if bench.episodes_sha256 and sha != bench.episodes_sha256:
+        raise LeaderboardError(
+            f"{path}: episode file of benchmark {bench.name!r} was changed (sha256 {sha[:12]}..., fixed at "
+            f"creation as {bench.episodes_sha256[:12]}...); restore the original file"
+        )
     store.register_benchmark(bench.name, bench.scene, str(path), sha, n, bench.protocol())
     return PreparedBenchmark(bench, path, sha, n, None if root is None else Path(root))

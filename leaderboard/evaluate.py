@@ -165,16 +165,21 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
     obs = with_pose(obs, info)
     call("reset", agent.reset, torch.ones(env.num_envs, dtype=torch.bool))
     path = [info["positions"][0].tolist()] if "positions" in info else []
+    yaws = [float(info["yaw"][0])] if "yaw" in info else []  # poses and actions: enough to film the episode
+    actions: list[int] = []
     k, t0 = 0, time.monotonic()
     while k < n:
         with torch.no_grad():
             action = call("act", agent.act, obs)
         action = check_action(action, env.num_envs, env.num_actions)
+        actions.append(int(action[0]))
         obs, _reward, _term, _trunc, info = env.step(action)
         if time.monotonic() - t0 > job["episode_s"]:
             raise _Failure("episode time limit", f"episode {k} ran past {job['episode_s']:g} s")
         if "positions" in info:
             path.append(info["positions"][0].tolist())
+        if "yaw" in info:
+            yaws.append(float(info["yaw"][0]))
         mask = info.get("done_mask")
         if "episode" not in info or mask is None or not bool(mask[0]):
             obs = with_pose(obs, info)
@@ -190,11 +195,13 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
         if k < job["keep_trajectories"]:
             goal = getattr(env.episodes[index], "goal_xy", None)
             traj = {"episode": index, "xy": path, "goal": None if goal is None else [float(v) for v in goal]}
+            traj.update(yaw=yaws, actions=actions)
         conn.send(("episode", k, ep, traj))
         k += 1
         obs = with_pose(obs, next_pose(env, info, k))
         call("reset", agent.reset, mask)
         path = [obs["positions"][0].tolist()] if "positions" in obs else []
+        yaws, actions = ([float(obs["yaw"][0])] if "yaw" in obs else []), []
         t0 = time.monotonic()
     conn.send(("done",))
 

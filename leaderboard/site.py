@@ -98,7 +98,7 @@ def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None)
     from scene_import.topdown import save_topdown
 
     try:
-        bundle = SceneBundle.load(get_benchmark(e.benchmark).scene, data_root=root)
+        bundle = SceneBundle.load(get_benchmark(e.benchmark, root).scene, data_root=root)
     except (SceneError, LeaderboardError):
         return False
     points = {"start": np.array([t[0] for t in trajs]), "end": np.array([t[-1] for t in trajs])}
@@ -115,7 +115,18 @@ def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None)
     return True
 
 
-def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
+def _videos_html(videos: list[str]) -> str:
+    """The entry's episode videos (MP4, H.264), or a note that it has none."""
+    if not videos:
+        return '<p class="muted">none for this entry (submit with --videos K)</p>'
+    tags = "".join(
+        f'<video src="{html.escape(v)}" controls muted loop playsinline preload="metadata" width="480"></video>'
+        for v in videos
+    )
+    return f'<p class="muted">RGB | depth | top-down map with the path so far and the goal</p>{tags}'
+
+
+def _entry_page(store: Store, e: Entry, images: dict[str, str], videos: list[str] | None = None) -> str:
     m = e.manifest
     facts = [
         ("benchmark", e.benchmark),
@@ -155,6 +166,7 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str]) -> str:
             if key in images
             else '<p class="muted">not available for this entry</p>'
         )
+    body.append("<h2>Episode videos</h2>" + _videos_html(videos or []))
     return _page(f"{e.name} - astar-nav-bench", "\n".join(body))
 
 
@@ -183,5 +195,11 @@ def build_site(store: Store, out: str | Path, benchmark: str | None = None, root
                     dest = tmp / "img" / f"{_entry_slug(e)}-{key}{src.suffix}"
                     shutil.copyfile(src, dest)
                     images[key] = f"../img/{dest.name}"
-            (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(_entry_page(store, e, images), encoding="utf-8")
+            videos = []
+            for src in sorted(copied.glob("videos/*.mp4")) if copied.is_dir() else []:
+                dest = tmp / "img" / f"{_entry_slug(e)}-{src.name}"
+                shutil.copyfile(src, dest)
+                videos.append(f"../img/{dest.name}")
+            page = _entry_page(store, e, images, videos)
+            (tmp / "entries" / f"{_entry_slug(e)}.html").write_text(page, encoding="utf-8")
     return out / "index.html"

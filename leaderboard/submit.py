@@ -9,7 +9,7 @@ from pathlib import Path
 from scene_import.atomic import atomic_dir
 from scene_import.paths import check_name, data_root
 
-from .benchmarks import DEFAULT_BENCHMARK, prepare_benchmark
+from .benchmarks import DEFAULT_BENCHMARK, PreparedBenchmark, prepare_benchmark
 from .evaluate import EvalLimits, EvalResult, evaluate
 from .store import Store
 from .submission import Manifest, Submission, load_submission
@@ -67,11 +67,13 @@ def submit(
     manifest: str | Path | None = None,
     limits: EvalLimits | None = None,
     seed: int = 0,
+    videos: int = 0,
 ) -> SubmitOutcome:
     """Evaluate ``target`` (run folder, checkpoint or manifest) on ``benchmark`` and record it.
 
     User errors (bad file, unknown benchmark, tampered episodes, name taken, locked database) raise a
     LeaderboardError before anything is written; agent faults return ``status='failed'`` with a failure row.
+    ``videos``: MP4s of that many of its test episodes are kept beside the database for the site.
     """
     check_name(name, "submission name")
     sub = load_submission(target, manifest)
@@ -89,6 +91,8 @@ def submit(
             )
             return SubmitOutcome("failed", name, benchmark, sub.sha256, failure_id=fid, result=result)
         _copy_artifacts(sub, artifacts_dir(store, sub.sha256, benchmark))
+        if videos > 0:
+            _write_videos(prepared, result, artifacts_dir(store, sub.sha256, benchmark) / "videos", videos)
         sid, created = store.add_submission(
             name,
             sub.sha256,
@@ -105,6 +109,15 @@ def submit(
     )
 
 
+def _write_videos(prepared: PreparedBenchmark, result: EvalResult, dest: Path, n: int) -> None:
+    from scene_import.bundle import SceneBundle
+
+    from .video import write_episode_videos
+
+    bundle = SceneBundle.load(prepared.bench.scene, prepared.data_root)
+    write_episode_videos(bundle, result.trajectories[:n], dest)
+
+
 BASELINES = {"random": "random", "oracle": "oracle-astar"}
 
 
@@ -115,6 +128,7 @@ def submit_baselines(
     limits: EvalLimits | None = None,
     seed: int = 0,
     sensor_size: int = 64,
+    videos: int = 0,
 ) -> list[SubmitOutcome]:
     """Submit the random and A* oracle baselines (manifests in ``<data_root>/baselines``) to a benchmark."""
     out = []
@@ -130,5 +144,5 @@ def submit_baselines(
             sensor_height=sensor_size,
         )
         m.save(folder / "manifest.json")
-        out.append(submit(folder, entry_name, benchmark, root, db, limits=limits, seed=seed))
+        out.append(submit(folder, entry_name, benchmark, root, db, limits=limits, seed=seed, videos=videos))
     return out

@@ -148,6 +148,17 @@ def label_islands(free: np.ndarray) -> tuple[np.ndarray, int]:
     return islands, int(np.argmax(counts))
 
 
+def spread_free_cells(nav: NavMap, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` cells (n, 2) of the largest island far apart from each other (farthest-point sampling)."""
+    cells = np.argwhere(nav.islands == nav.largest_island)
+    rng = np.random.default_rng(seed)
+    picks = [cells[rng.integers(len(cells))]]
+    for _ in range(n - 1):
+        d = np.min([np.linalg.norm(cells - p, axis=1) for p in picks], axis=0)
+        picks.append(cells[np.argmax(d)])
+    return np.array(picks)
+
+
 def find_floor_z(mesh: trimesh.Trimesh, bin_size: float = 0.05) -> float:
     """Height of the floor: the lowest level with a large upward-facing surface area."""
     up = mesh.face_normals[:, 2] > 0.9

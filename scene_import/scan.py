@@ -15,9 +15,10 @@ from tqdm import tqdm
 
 from .atomic import atomic_dir
 from .bundle import SceneBundle, write_bundle
-from .errors import SceneError
+from .errors import AstarNavError, SceneError
 from .navmap import NavMapConfig
 from .paths import check_name
+from .texture import TEXTURE_SIZE, BakeReport, bake_vertex_colours
 
 DEPTH_SCALE = 1000.0  # depth PNG units per meter
 
@@ -156,6 +157,16 @@ def orient_up(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return mesh
 
 
+def lit_colours_table() -> np.ndarray | None:
+    """The delighting table for a scan's (already lit) colours; None where nothing can render to measure it."""
+    from .delight import delight_table
+
+    try:
+        return delight_table()
+    except AstarNavError:
+        return None
+
+
 def fuse_scan(
     scan_dir: Path,
     name: str,
@@ -164,13 +175,20 @@ def fuse_scan(
     overwrite: bool = False,
     config: NavMapConfig = NavMapConfig(),
     extra_source: dict | None = None,
+    texture_size: int = TEXTURE_SIZE,
 ) -> SceneBundle:
-    """Fuse a COLMAP RGB-D folder into a mesh and write it as a bundle (source kind ``scan``)."""
+    """Fuse a COLMAP RGB-D folder into a mesh, bake its vertex colours into a texture (``texture_size`` 0:
+    no texture) and write it as a bundle (source kind ``scan``; ``source.texture`` says what was baked)."""
     check_name(name)
     frames = read_posed_frames(scan_dir)
     mesh = fuse_tsdf(frames, voxel)
+    if texture_size > 0:
+        mesh, report = bake_vertex_colours(mesh, texture_size, lit_colours_table())
+    else:
+        report = BakeReport(False, "texture baking off (--texture-size 0): the scan renders grey")
     scene = trimesh.Scene(mesh)
     source = {"kind": "scan", "path": str(Path(scan_dir).resolve()), "frames": len(frames), "voxel": voxel}
+    source["texture"] = report.to_dict()
     source.update(extra_source or {})
     return write_bundle(
         name, scene, source, data_root=data_root, config=config, overwrite=overwrite, extra={"up": "z", "scale": 1.0}
@@ -185,8 +203,16 @@ def scan_bundle(
     height: int = 128,
     spacing: float = 1.2,
     overwrite: bool = False,
+    texture_size: int = TEXTURE_SIZE,
 ) -> SceneBundle:
     """A scanned twin: render sweeps of ``bundle``, write the COLMAP model beside it, fuse it into a new bundle."""
     name = name or f"{bundle.name}-scan"
     scan_dir = write_scan(bundle, bundle.path / "scan", width, height, spacing, overwrite=True)
-    return fuse_scan(scan_dir, name, data_root=data_root, overwrite=overwrite, extra_source={"twin_of": bundle.name})
+    return fuse_scan(
+        scan_dir,
+        name,
+        data_root=data_root,
+        overwrite=overwrite,
+        extra_source={"twin_of": bundle.name},
+        texture_size=texture_size,
+    )

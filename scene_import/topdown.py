@@ -13,7 +13,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
 
 from .atomic import atomic_file  # noqa: E402
-from .navmap import NavMap  # noqa: E402
+from .navmap import NavMap, spread_free_cells  # noqa: E402
 
 # 0 unknown/outside, 1 obstacle, 2 free (other islands), 3 free (largest island)
 CMAP = ListedColormap(["#f4f4f4", "#3b3b3b", "#f6c177", "#7fb3d5"])
@@ -81,12 +81,8 @@ def save_views(bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0) ->
     from .sapien_scene import MAX_DEPTH, BundleViewer
 
     nav = bundle.navmap
-    cells = np.argwhere(nav.islands == nav.largest_island)
     rng = np.random.default_rng(seed)
-    picks = [cells[rng.integers(len(cells))]]
-    for _ in range(n - 1):  # farthest-point sampling: views from different parts of the home
-        d = np.min([np.linalg.norm(cells - p, axis=1) for p in picks], axis=0)
-        picks.append(cells[np.argmax(d)])
+    picks = spread_free_cells(nav, n, seed)  # views from different parts of the home
     viewer = BundleViewer(bundle, size, size)
     fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6), dpi=110, squeeze=False)
     for k, ij in enumerate(picks):

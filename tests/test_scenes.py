@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from PIL import Image
 
 from scene_import import (
     AstarNavError,
@@ -148,16 +149,67 @@ def test_scale_is_applied(tmp_path):
 
 
 @pytest.mark.slow
-def test_scanned_twin_matches_the_original(home, root):
+def test_scanned_twin_matches_the_original(home, root, tmp_path):
+    from benchmark.cli import main
+    from scene_import.bundle import write_bundle
+    from scene_import.compare import compare_views
     from scene_import.scan import scan_bundle
 
-    twin = scan_bundle(home, data_root=root, width=64, height=64, spacing=2.0)
-    assert twin.meta["source"]["kind"] == "scan"
+    twin = scan_bundle(home, data_root=root, width=64, height=64, spacing=2.0, texture_size=1024)
+    assert twin.meta["source"]["kind"] == "scan" and twin.meta["source"]["texture"]["baked"]
     assert (home.path / "scan" / "sparse" / "images.txt").is_file()
     a, b = home.navmap.area_m2, twin.navmap.area_m2
     assert abs(a - b) / a < 0.10
     free_xy = home.navmap.cell_to_world(np.argwhere(home.navmap.free))
     assert twin.navmap.is_free(free_xy).mean() >= 0.90
+    # colour: the twin's views against the original's, and those of the same mesh without its texture
+    mesh = twin.load_mesh()
+    grey = write_bundle("grey-twin", trimesh.Scene(trimesh.Trimesh(mesh.vertices, mesh.faces)), {"kind": "test"}, root)
+    cmp = compare_views(home, [twin, grey], points=4, yaws=3)
+    assert cmp.mae(twin.name) <= 0.5 * cmp.mae(grey.name), (cmp.mae(twin.name), cmp.mae(grey.name))
+    assert chroma(np.stack(cmp.others[twin.name])) > 3 * chroma(np.stack(cmp.others[grey.name])) + 5
+    views = tmp_path / "views.png"
+    assert main(["scenes", "show", twin.name, "--out", str(tmp_path / "top.png"), "--views", str(views),
+                 "--data-root", str(root)]) == 0  # fmt: skip
+    rgb_row = np.asarray(Image.open(views).convert("RGB"))[: Image.open(views).height // 2]
+    assert chroma(rgb_row) > 8  # the RGB row of the views strip is in colour
+
+
+def chroma(rgb: np.ndarray) -> float:
+    """Mean spread between the largest and smallest channel of RGB pixels (0 for grey)."""
+    rgb = np.asarray(rgb, dtype=np.float64).reshape(-1, 3)
+    return float((rgb.max(axis=1) - rgb.min(axis=1)).mean())
+
+
+def test_vertex_colours_bake_into_a_texture_sapien_renders(tmp_path):
+    """A room coloured per vertex (blue where y > 1.5, red elsewhere) renders in those colours once baked."""
+    from scene_import.bundle import write_bundle
+    from scene_import.texture import bake_vertex_colours
+
+    m = as_mesh(box_room_with_pillar()).subdivide_to_size(0.4)
+    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
+    north = (m.vertices[:, 1] > 1.5)[:, None]
+    m.visual = trimesh.visual.ColorVisuals(m, vertex_colors=np.where(north, [[30, 30, 220, 255]], [[220, 30, 30, 255]]))
+    baked, report = bake_vertex_colours(m, size=256)
+    assert report.baked and "256x256" in report.message
+    assert isinstance(baked.visual.material.baseColorTexture, Image.Image)
+    bundle = write_bundle("baked", trimesh.Scene(baked), {"kind": "test"}, tmp_path)
+    frame = BundleViewer(bundle, 64, 64).view(np.array([0.8, 1.5]), 0.0)  # facing the east wall: north is left
+    left, right = frame.rgb[20:44, 4:24].reshape(-1, 3).mean(0), frame.rgb[20:44, 40:60].reshape(-1, 3).mean(0)
+    assert left[2] > left[0] + 80 and right[0] > right[2] + 80
+    plain = as_mesh(box_room_with_pillar())
+    same, report = bake_vertex_colours(trimesh.Trimesh(plain.vertices, plain.faces))
+    assert not report.baked and "no vertex colours" in report.message and len(same.faces) == len(plain.faces)
+
+
+def test_lit_colours_table_undoes_the_renderers_lighting():
+    from scene_import.delight import LEVELS, delight_table, texture_response
+
+    response = texture_response()
+    assert np.all(np.diff(response) > 0) and response[-1] < 240  # lit textures render darker
+    table = delight_table()
+    for level, seen in zip(LEVELS[2:-1], response[2:-1], strict=True):
+        assert abs(int(table[int(round(seen))]) - level) <= 3
 
 
 # ---- bad input: one clear error naming the file, nothing half-written ----

@@ -9,16 +9,20 @@ from rich.table import Table
 from benchmark.console import console
 from leaderboard import LeaderboardError, confidence_interval, evaluate, load_submission, prepare_benchmark
 from leaderboard.store import METRICS, Store
+from leaderboard.video import check_video_dir, write_episode_videos
+from scene_import import SceneBundle
 from scene_import.atomic import write_json
 
 from .submit import add_eval_options, add_target_argument, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:
+    video_dir = check_video_dir(args.video) if args.video else None
     sub = load_submission(args.target, args.manifest)
     with Store.open(args.data_root, args.db) as store:
         prepared = prepare_benchmark(args.benchmark, store, args.data_root)
-    result = evaluate(sub, prepared, limits_from(args, max_episodes=args.episodes), args.seed)
+    keep = {"keep_trajectories": args.episodes or prepared.n_episodes} if video_dir else {}
+    result = evaluate(sub, prepared, limits_from(args, max_episodes=args.episodes, **keep), args.seed)
     if not result.ok:
         raise LeaderboardError(f"evaluation failed ({result.reason}): {result.detail.strip()}")
     table = Table(
@@ -41,6 +45,10 @@ def handler(args: argparse.Namespace) -> int:
             },
         )
         print(f"per-episode results written to {args.json}")
+    if video_dir:
+        bundle = SceneBundle.load(prepared.bench.scene, args.data_root)
+        for path in write_episode_videos(bundle, result.trajectories, video_dir):
+            print(f"video: {path}")
     return 0
 
 
@@ -57,4 +65,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--episodes", type=int, default=None, metavar="N", help="play only the first N test episodes"
     )
     p.add_argument("--json", default=None, metavar="FILE", help="write per-episode results to FILE")
+    p.add_argument(
+        "--video",
+        default=None,
+        metavar="DIR",
+        help="write one MP4 per episode into DIR: RGB | depth | top-down map, with step, distance and action",
+    )
     p.set_defaults(func=handler)

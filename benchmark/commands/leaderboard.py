@@ -6,13 +6,16 @@ import argparse
 from pathlib import Path
 
 from benchmark.console import console as make_console
-from leaderboard import Store, benchmark_names, build_site, leaderboard, rich_table
+from leaderboard import Store, build_site, get_benchmark, leaderboard, rich_table
+from leaderboard.custom import TEST_EPISODES, add_benchmark
 from leaderboard.store import default_db_path
 
 from .submit import add_db_option
 
 
 def handler(args: argparse.Namespace) -> int:
+    if args.benchmark:
+        get_benchmark(args.benchmark, args.data_root)  # an unknown name is an error, not an empty table
     path = Path(args.db) if args.db else default_db_path(args.data_root)
     console = make_console()
     if not path.exists():
@@ -42,9 +45,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="show the ranked leaderboard or write it as HTML",
         description=__doc__,
     )
-    p.add_argument(
-        "--benchmark", default=None, choices=benchmark_names(), help="one benchmark (default: all)"
-    )
+    p.add_argument("--benchmark", default=None, metavar="NAME", help="one benchmark (default: all)")
     add_db_option(p)
     p.add_argument(
         "--html",
@@ -61,3 +62,32 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     p.add_argument("--failures", action="store_true", help="also list failed evaluations")
     p.set_defaults(func=handler)
+    register_add(p)
+
+
+def add_handler(args: argparse.Namespace) -> int:
+    bench = add_benchmark(args.name, args.scene, args.episodes, args.seed, args.data_root, args.db)
+    print(
+        f"benchmark {bench.name}: scene {bench.scene}, {bench.n_episodes} test episodes (seed {bench.episode_seed}), "
+        f"episode file sha256 {bench.episodes_sha256[:16]}... -> {bench.episodes_path(args.data_root)}"
+    )
+    print(f"submit to it with `benchmark submit RUN --name NAME --benchmark {bench.name}`")
+    return 0
+
+
+def register_add(p: argparse.ArgumentParser) -> None:
+    """``benchmark leaderboard add NAME --scene SCENE [--episodes N --seed S]``."""
+    verbs = p.add_subparsers(dest="leaderboard_verb", metavar="ACTION")
+    # options the parent parser also has: SUPPRESS keeps a value given before ``add`` from being reset
+    add = verbs.add_parser(
+        "add", help="make a benchmark on a scene (e.g. an imported mesh)", description=add_benchmark.__doc__
+    )
+    add.add_argument("name", help="benchmark name (letters, digits, '_', '-', '.')")
+    add.add_argument("--scene", required=True, help="scene bundle name (see `benchmark scenes list`)")
+    add.add_argument(
+        "--episodes", type=int, default=TEST_EPISODES, metavar="N", help=f"test episodes (default {TEST_EPISODES})"
+    )
+    add.add_argument("--seed", type=int, default=0, help="episode sampling seed (default 0)")
+    add.add_argument("--data-root", default=argparse.SUPPRESS, metavar="DIR", help="as for `benchmark leaderboard`")
+    add.add_argument("--db", default=argparse.SUPPRESS, metavar="FILE", help="as for `benchmark leaderboard`")
+    add.set_defaults(func=add_handler)

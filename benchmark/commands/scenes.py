@@ -8,6 +8,9 @@ from pathlib import Path
 from scene_import import SceneBundle, build_procedural, import_mesh, list_scene_names, scenes_dir
 from scene_import.errors import AstarNavError
 from scene_import.procedural import FAMILIES
+from scene_import.texture import TEXTURE_SIZE
+
+TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -34,6 +37,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     s.add_argument("--out-name", default=None, help="twin bundle name (default: NAME-scan)")
     s.add_argument("--resolution", type=int, default=128, help="scan image size in pixels")
     s.add_argument("--spacing", type=float, default=1.2, help="meters between sweep positions")
+    s.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(func=cmd_scan)
 
@@ -41,6 +45,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     f.add_argument("colmap_dir")
     f.add_argument("--name", required=True)
     f.add_argument("--voxel", type=float, default=0.03, help="TSDF voxel size in meters")
+    f.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
     f.add_argument("--overwrite", action="store_true")
     f.set_defaults(func=cmd_fuse)
 
@@ -49,6 +54,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     sh.add_argument("--out", default=None, help="PNG path (default: NAME-top.png in the current folder)")
     sh.add_argument("--views", default=None, metavar="PNG", help="also render RGB and depth views into this PNG")
     sh.set_defaults(func=cmd_show)
+
+    c = verbs.add_parser("compare", parents=[common], help="RGB error of scenes' views against a reference's")
+    c.add_argument("reference", help="the scene whose poses and views are the reference (e.g. quantico-0)")
+    c.add_argument("others", nargs="+", help="scenes to compare with it (e.g. its scanned twin)")
+    c.add_argument("--size", type=int, default=64, help="view size in pixels (default 64)")
+    c.add_argument("--out", default=None, metavar="PNG", help="also write the views side by side into this PNG")
+    c.set_defaults(func=cmd_compare)
 
     ls = verbs.add_parser("list", parents=[common], help="table of scene bundles")
     ls.set_defaults(func=cmd_list)
@@ -78,10 +90,18 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
     src = SceneBundle.load(args.name, args.data_root)
     twin = scan_bundle(
-        src, args.out_name, args.data_root, args.resolution, args.resolution, args.spacing, args.overwrite
+        src,
+        args.out_name,
+        args.data_root,
+        args.resolution,
+        args.resolution,
+        args.spacing,
+        args.overwrite,
+        args.texture_size,
     )
     print(f"COLMAP model and RGB-D frames: {src.path / 'scan'}")
     print(describe(twin))
+    print(f"colour: {twin.meta['source']['texture']['message']}")
     return 0
 
 
@@ -91,7 +111,25 @@ def cmd_fuse(args: argparse.Namespace) -> int:
     folder = Path(args.colmap_dir)
     if not folder.is_dir():
         raise AstarNavError(f"COLMAP folder not found: {folder}")
-    print(describe(fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite)))
+    bundle = fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite, texture_size=args.texture_size)
+    print(describe(bundle))
+    print(f"colour: {bundle.meta['source']['texture']['message']}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from scene_import.compare import compare_views, save_comparison
+
+    ref = SceneBundle.load(args.reference, args.data_root)
+    others = [SceneBundle.load(name, args.data_root) for name in args.others]
+    cmp = compare_views(ref, others, size=args.size)
+    for b in others:
+        print(
+            f"{b.name}: RGB mean absolute error {cmp.mae(b.name):.1f} (0-255) against {ref.name},"
+            f" {len(cmp.poses)} views"
+        )
+    if args.out:
+        print(f"wrote {save_comparison(cmp, ref.name, Path(args.out))}")
     return 0
 
 

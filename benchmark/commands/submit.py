@@ -31,8 +31,9 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--benchmark",
         default=DEFAULT_BENCHMARK,
-        choices=benchmark_names(),
-        help=f"benchmark to play (default {DEFAULT_BENCHMARK})",
+        metavar="NAME",
+        help=f"benchmark to play (default {DEFAULT_BENCHMARK}; known: {', '.join(benchmark_names())}; "
+        "`benchmark leaderboard add` makes more)",
     )
     p.add_argument(
         "--manifest",
@@ -72,6 +73,7 @@ def handler(args: argparse.Namespace) -> int:
         args.manifest,
         limits_from(args),
         args.seed,
+        args.videos,
     )
     print(outcome.message)
     if outcome.status == "failed":
@@ -90,4 +92,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     add_target_argument(p)
     p.add_argument("--name", required=True, help="entry name on the leaderboard (one checkpoint per name)")
     add_eval_options(p)
+    p.add_argument(
+        "--videos", type=int, default=1, metavar="K", help="MP4s of K test episodes for its site page (default 1)"
+    )
     p.set_defaults(func=handler)
