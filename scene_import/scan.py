@@ -204,6 +204,7 @@ def scan_bundle(
     spacing: float = 1.2,
     overwrite: bool = False,
     texture_size: int = TEXTURE_SIZE,
+    voxel: float = 0.03,
 ) -> SceneBundle:
     """A scanned twin: render sweeps of ``bundle``, write the COLMAP model beside it, fuse it into a new bundle."""
     name = name or f"{bundle.name}-scan"
@@ -212,6 +213,7 @@ def scan_bundle(
         scan_dir,
         name,
         data_root=data_root,
+        voxel=voxel,
         overwrite=overwrite,
         extra_source={"twin_of": bundle.name},
         texture_size=texture_size,

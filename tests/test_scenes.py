@@ -155,7 +155,7 @@ def test_scanned_twin_matches_the_original(home, root, tmp_path):
     from scene_import.compare import compare_views
     from scene_import.scan import scan_bundle
 
-    twin = scan_bundle(home, data_root=root, width=64, height=64, spacing=2.0, texture_size=1024)
+    twin = scan_bundle(home, data_root=root, width=64, height=64, spacing=2.0, texture_size=1024, voxel=0.05)
     assert twin.meta["source"]["kind"] == "scan" and twin.meta["source"]["texture"]["baked"]
     assert (home.path / "scan" / "sparse" / "images.txt").is_file()
     a, b = home.navmap.area_m2, twin.navmap.area_m2
@@ -301,6 +301,8 @@ def test_cli_build_list_show_and_errors(tmp_path, capsys):
     assert main(args) == 0
     for png in (out_png, views):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["scenes", "compare", "pleasant-2", "pleasant-2", "--size", "16", "--data-root", root]) == 0
+    assert "pleasant-2: RGB mean absolute error 0.0 (0-255)" in capsys.readouterr().out
     assert main(["scenes", "list", "--data-root", root]) == 0
     assert "pleasant-2" in capsys.readouterr().out
     assert main(["scenes", "import", str(tmp_path / "nope.obj"), "--name", "x", "--data-root", root]) == 2
