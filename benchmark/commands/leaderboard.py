@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from benchmark.console import console as make_console
-from leaderboard import Store, benchmark_names, build_site, get_benchmark, leaderboard, rich_table
+from leaderboard import Store, build_site, get_benchmark, leaderboard, rich_table
 from leaderboard.custom import TEST_EPISODES, add_benchmark
 from leaderboard.ranking import entry_groups
 from leaderboard.store import default_db_path
