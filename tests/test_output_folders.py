@@ -58,3 +58,21 @@ def test_leaderboard_html_never_replaces_a_file_the_data_root_or_a_foreign_folde
     for _ in range(2):  # a new folder, then the site it made itself
         assert cli_main(["leaderboard", "--data-root", str(root), "--html", str(site)]) == 0
         assert (site / "index.html").is_file() and (site / OWNER_MARKER).is_file()
+
+
+@pytest.mark.parametrize("argv", [
+    ["scenes", "show", "quantico-0", "--out", "{f}"],
+    ["scenes", "show", "quantico-0", "--views", "{f}"],
+    ["scenes", "compare", "a", "b", "--out", "{f}"],
+    ["eval", "some-run", "--json", "{f}"],
+    ["perf", "--json", "{f}"],
+    ["vae", "train", "--scene", "quantico-0", "--out", "{f}"],
+])
+def test_single_file_outputs_never_replace_an_existing_file(tmp_path, capsys, argv):
+    existing = tmp_path / "mine.txt"
+    existing.write_text("keep me")
+    with pytest.raises(SystemExit) as exc:
+        cli_main([a.format(f=existing) for a in argv] + ["--data-root", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "exists" in capsys.readouterr().err
+    assert existing.read_text() == "keep me"

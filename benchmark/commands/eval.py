@@ -7,7 +7,7 @@ import argparse
 from rich.table import Table
 
 from benchmark.console import console
-from benchmark.validate import positive_int
+from benchmark.validate import new_output_file, positive_int
 from leaderboard import LeaderboardError, confidence_interval, evaluate, load_submission, prepare_benchmark
 from leaderboard.store import METRICS, Store
 from leaderboard.video import check_video_dir, write_episode_videos
@@ -65,7 +65,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--episodes", type=positive_int, default=None, metavar="N", help="play only the first N test episodes"
     )
-    p.add_argument("--json", default=None, metavar="FILE", help="write per-episode results to FILE")
+    p.add_argument("--json", default=None, metavar="FILE", type=new_output_file,
+                   help="write per-episode results to FILE")
     p.add_argument(
         "--video",
         default=None,

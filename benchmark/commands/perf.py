@@ -7,6 +7,8 @@ import importlib
 from collections.abc import Callable
 from pathlib import Path
 
+from benchmark.validate import new_output_file
+
 # (section, module, function): each function returns rows {what, size, value, unit[, ratio, target]}
 SECTIONS = (
     ("env", "tasks.perf", "env_perf_rows"),
@@ -20,7 +22,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("perf", parents=[common], help="measure render, env, planner, encoder and training speed")
     p.add_argument("--only", nargs="+", choices=[s[0] for s in SECTIONS], help="sections to run (default: all)")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table (for the README)")
-    p.add_argument("--json", default=None, metavar="FILE",
+    p.add_argument("--json", default=None, metavar="FILE", type=new_output_file,
                    help="also write the rows as a JSON list (each with key, value, unit), atomically")
     p.set_defaults(func=cmd_perf)
 

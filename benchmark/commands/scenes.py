@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmark.validate import positive_float, positive_int
+from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.benchmarks import check_scene_replaceable
 from scene_import import SceneBundle, build_procedural, import_mesh, list_scene_names, scenes_dir
 from scene_import.errors import AstarNavError
@@ -53,15 +53,18 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     sh = verbs.add_parser("show", parents=[common], help="top-down PNG of a scene's navigable map")
     sh.add_argument("name")
-    sh.add_argument("--out", default=None, help="PNG path (default: NAME-top.png in the current folder)")
-    sh.add_argument("--views", default=None, metavar="PNG", help="also render RGB and depth views into this PNG")
+    sh.add_argument("--out", default=None, type=new_output_file,
+                   help="PNG path (default: NAME-top.png in the current folder)")
+    sh.add_argument("--views", default=None, metavar="PNG", type=new_output_file,
+                   help="also render RGB and depth views into this PNG")
     sh.set_defaults(func=cmd_show)
 
     c = verbs.add_parser("compare", parents=[common], help="RGB error of scenes' views against a reference's")
     c.add_argument("reference", help="the scene whose poses and views are the reference (e.g. quantico-0)")
     c.add_argument("others", nargs="+", help="scenes to compare with it (e.g. its scanned twin)")
     c.add_argument("--size", type=int, default=64, help="view size in pixels (default 64)")
-    c.add_argument("--out", default=None, metavar="PNG", help="also write the views side by side into this PNG")
+    c.add_argument("--out", default=None, metavar="PNG", type=new_output_file,
+                   help="also write the views side by side into this PNG")
     c.set_defaults(func=cmd_compare)
 
     ls = verbs.add_parser("list", parents=[common], help="table of scene bundles")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from agents.perception import PRESETS, collect, make_config, train_vae
+from benchmark.validate import new_output_file
 from scene_import.bundle import SceneBundle
 from scene_import.paths import existing_file
 
@@ -35,7 +36,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     t.add_argument("--iterations", type=int, default=None, help="override the preset's iteration count")
     t.add_argument("--init", default=None, metavar="CKPT",
                    help="fine-tune from this checkpoint (e.g. another scene's, for transfer)")
-    t.add_argument("--out", default=None, metavar="PATH", help="checkpoint (default: in the scene folder)")
+    t.add_argument("--out", default=None, metavar="PATH", type=new_output_file,
+                   help="checkpoint (default: in the scene folder)")
     t.add_argument("--nz", type=int, choices=(128, 256), default=None, help="latent size (default 128)")
     t.add_argument("--use-mu", action="store_true", help="encoders return mu instead of sampled z by default")
     t.set_defaults(func=run_train)
