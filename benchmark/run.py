@@ -202,6 +202,9 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     torch.manual_seed(seed)
     np.random.seed(seed)
     bundle = prepare_scene(cfg["scene"], root)
+    curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
+    cfg.setdefault("obs", "rendered")  # runs made before the latent cache trained on rendered frames
+    announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))  # before the long parts
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
     test_path = test_episodes_path(cfg["task"], bundle.name, root) or prepare_episodes(
@@ -213,9 +216,6 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     write_json(run_dir / "config.json", cfg)
     t_prep = time.time()
 
-    curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
-    cfg.setdefault("obs", "rendered")  # runs made before the latent cache trained on rendered frames
-    announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))
     env = training_env(cfg, bundle, train_path, curriculum, encoder, vae_file, root, rebuild_cache)
     if preset.get("torch_threads"):
         torch.set_num_threads(int(preset["torch_threads"]))
