@@ -56,7 +56,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "num_steps_per_env": 32,
         "budget": 2048,
         "save_interval": 4,
-        "curriculum_scale": 0.002,
+        "curriculum_scale": 0.0001,  # every SWP-10 stage within its ~13 episodes
         "steps_per_episode": 150,
         "expected_sps": {"cached": 2000, "rendered": 150},
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2, **TRAINING_PPO},

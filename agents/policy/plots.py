@@ -46,7 +46,10 @@ def plot_training_curve(history: list[dict[str, float]], path: Path, title: str 
     ax.set_ylabel("running mean (dotted: curriculum stage changes)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(title)
-    ax.legend(loc="upper left")
+    if history:
+        ax.legend(loc="upper left")
+    else:
+        ax.text(0.5, 0.5, "no training episode finished", ha="center", va="center", transform=ax.transAxes)
     ax.grid(alpha=0.3)
     _save(fig, path)
     return Path(path)
