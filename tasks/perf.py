@@ -25,7 +25,8 @@ from .vector import make_env
 SIZES = (64, 128)
 
 
-def _raw_fps(bundle: SceneBundle, size: int, frames: int, rng: np.random.Generator) -> float:
+def raw_render_fps(bundle: SceneBundle, size: int, frames: int, rng: np.random.Generator) -> float:
+    """Frames/s of one BundleViewer camera (RGB + depth) at ``size`` px, over free points of the home."""
     viewer = BundleViewer(bundle, size, size)
     pts = bundle.navmap.sample_free(rng, 16, island=bundle.navmap.largest_island)
     viewer.view(pts[0], 0.0)  # warm-up (first picture compiles shaders)
@@ -63,7 +64,7 @@ def env_perf_rows(scene: str | None = None, data_root: str | Path | None = None,
         for size, what in tqdm(jobs, desc="tasks perf", unit="run"):
             label = f"{size}x{size}"
             if what == "raw":
-                raw = _raw_fps(bundle, size, steps, rng)
+                raw = raw_render_fps(bundle, size, steps, rng)
                 rows.append({"what": "raw SAPIEN render (RGB + Position)", "size": label, "value": raw,
                              "unit": "frames/s"})
                 continue

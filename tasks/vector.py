@@ -56,17 +56,7 @@ class PointNavVecEnv:
                            "episode_index": info["episode_index"]}
 
     def check_actions(self, actions) -> torch.Tensor:
-        a = torch.as_tensor(actions)
-        if a.dtype.is_floating_point or a.dtype == torch.bool:
-            raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
-        a = a.reshape(-1).long()
-        if a.numel() != self.num_envs:
-            raise TaskError(f"expected {self.num_envs} actions, got {a.numel()}")
-        if bool(((a < 0) | (a >= self.num_actions)).any()):
-            raise TaskError(
-                f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1}"
-            )
-        return a
+        return check_actions(actions, self.num_envs, self.num_actions)
 
     def step(self, actions) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         """One step of every env; finished envs report ``info["episode"]`` and start a new episode."""
@@ -107,6 +97,19 @@ class PointNavVecEnv:
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+def check_actions(actions, num_envs: int, num_actions: int) -> torch.Tensor:
+    """A batched env's actions as a long tensor (N,); floats, a wrong count or an unknown action raise."""
+    a = torch.as_tensor(actions)
+    if a.dtype.is_floating_point or a.dtype == torch.bool:
+        raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
+    a = a.reshape(-1).long()
+    if a.numel() != num_envs:
+        raise TaskError(f"expected {num_envs} actions, got {a.numel()}")
+    if bool(((a < 0) | (a >= num_actions)).any()):
+        raise TaskError(f"action out of range in {a.tolist()}: valid actions are 0..{num_actions - 1}")
+    return a
 
 
 def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:

@@ -20,13 +20,13 @@ def test_atomic_dir_replaces_only_folders_it_made(tmp_path):
     assert not (out / "a.txt").exists() and (out / "b.txt").read_text() == "2"
     with pytest.raises(OutputRefused, match="pass --overwrite"):
         with atomic_dir(out) as tmp:
-            pass
+            pass  # nothing to write: entering an existing folder without overwrite is refused
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "thesis.tex").write_text("years of work")
     with pytest.raises(OutputRefused, match="did not make"):
         with atomic_dir(foreign, overwrite=True):
-            pass
+            pass  # nothing to write: a foreign folder is refused before anything is replaced
     assert (foreign / "thesis.tex").read_text() == "years of work"
     empty = tmp_path / "empty"
     empty.mkdir()

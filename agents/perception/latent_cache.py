@@ -102,11 +102,11 @@ class LatentCache:
             raise LatentCacheMismatch(f"latent cache {folder} was built for another {diff}; "
                                       f"rebuild it with --rebuild-cache")
         try:
-            table = np.load(folder / "latents.npy", mmap_mode="r", allow_pickle=False)
+            table = np.load(folder / "latents.npy", allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise LatentCacheMismatch(f"latent cache {folder}: unreadable latents.npy ({exc}); "
                                       f"rebuild it with --rebuild-cache") from exc
-        return cls(lattice, np.array(table), want, folder)
+        return cls(lattice, table, want, folder)
 
 
 def _encode_chunk(encoder: TwinEncoder, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:

@@ -63,6 +63,10 @@ class Lattice:
         _, idx = ndimage.distance_transform_edt(self.grid < 0, return_indices=True)
         self.nearest = self.grid[idx[0], idx[1]]  # the closest existing node of every lattice position
         self.yaws = np.deg2rad(np.arange(spec.headings) * YAW_STEP_DEG)
+        # what every lookup reads, as CPU tensors: node ids, nearest nodes, origin, the 4 corner offsets
+        self._grid_t, self._nearest_t = torch.from_numpy(self.grid), torch.from_numpy(self.nearest)
+        self._origin_t = torch.from_numpy(self.origin)
+        self._da, self._db = torch.tensor([0, 1, 0, 1]), torch.tensor([0, 0, 1, 1])
 
     @property
     def num_nodes(self) -> int:
@@ -74,13 +78,11 @@ class Lattice:
 
     def weights(self, xy: torch.Tensor, yaw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """For poses (N, 2), (N,): node ids (N, 4), heading ids (N, 2) and weights (N, 4, 2) summing to 1."""
-        grid = torch.as_tensor(self.grid, device=xy.device)
-        nearest = torch.as_tensor(self.nearest, device=xy.device)
-        u = (xy.double() - torch.as_tensor(self.origin, device=xy.device)) / (self.stride * self.navmap.resolution)
+        dev = xy.device
+        grid, nearest, da, db = (t.to(dev) for t in (self._grid_t, self._nearest_t, self._da, self._db))
+        u = (xy.double() - self._origin_t.to(dev)) / (self.stride * self.navmap.resolution)
         a0 = torch.floor(u).long()
         f = (u - a0).float()
-        da = torch.tensor([0, 1, 0, 1], device=xy.device)
-        db = torch.tensor([0, 0, 1, 1], device=xy.device)
         a, b = a0[:, :1] + da, a0[:, 1:] + db
         inside = (a >= 0) & (b >= 0) & (a < self.shape[0]) & (b < self.shape[1])
         ids = torch.where(inside, grid[a.clamp(0, self.shape[0] - 1), b.clamp(0, self.shape[1] - 1)], -1)

@@ -23,7 +23,7 @@ from tasks.errors import TaskError
 from tasks.goals import FinalGoalProvider
 from tasks.nav_core import NavCore
 from tasks.pointnav_env import MAX_EPISODE_STEPS
-from tasks.vector import METRIC_KEYS
+from tasks.vector import METRIC_KEYS, check_actions
 
 FIELD_CAPACITY = 4096  # final-goal distance fields kept: every training goal, after the first visits
 
@@ -74,26 +74,18 @@ class CachedPointNavEnv:
         return self.observe(), {"positions": self.core.pos.clone(), "yaw": self.core.yaw.clone(),
                                 "episode_index": self.core.episode_idx.clone()}
 
-    def check_actions(self, actions: Any) -> torch.Tensor:
-        a = torch.as_tensor(actions)
-        if a.dtype.is_floating_point or a.dtype == torch.bool:
-            raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
-        a = a.reshape(-1).long()
-        if a.numel() != self.num_envs or bool(((a < 0) | (a >= self.num_actions)).any()):
-            raise TaskError(f"expected {self.num_envs} actions in 0..{self.num_actions - 1}, got {a.tolist()}")
-        return a
-
     def step(self, actions: Any) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         """One step of every agent; finished ones report ``info["episode"]`` and start a new episode."""
-        reward = self.core.step(self.check_actions(actions)).clone()
+        core = self.core
+        reward = core.step(check_actions(actions, self.num_envs, self.num_actions)).clone()
         self.steps += 1
-        ev = self.core.evaluation()
-        term = ev["success"] | ev["fail"]
+        term = core.success | (core.stopped & ~core.success if self.stop_action else torch.zeros_like(core.success))
         trunc = (self.steps >= self.max_episode_steps) & ~term
         done = term | trunc
-        info: dict[str, Any] = {"positions": ev["positions"], "yaw": ev["yaw"], "done_mask": done,
-                                "goal_index": ev["goal_index"]}
-        if bool(done.any()):
+        info: dict[str, Any] = {"positions": core.pos.clone(), "yaw": core.yaw.clone(), "done_mask": done,
+                                "goal_index": core.goal_idx.clone()}
+        if bool(done.any()):  # the habitat-lab metrics only when some episode ended
+            ev = core.evaluation()
             info["episode"] = {k: ev[k].float() for k in METRIC_KEYS}
             info["episode"].update(steps=self.steps.clone(), episode_index=ev["episode_index"].float())
             self._begin(torch.nonzero(done).reshape(-1).tolist())

@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from scene_import import SceneBundle, build_procedural
 from scene_import.render_device import require_render_device
-from scene_import.sapien_scene import BundleViewer
+from tasks.perf import raw_render_fps
 
 from .config import train_cfg
 from .runner import NavRunner
@@ -66,17 +66,6 @@ class RandomObsVecEnv(VecEnv):
         dones = (torch.rand(self.num_envs, generator=self.generator) < 0.01).long()
         return self._obs, torch.randn(self.num_envs, generator=self.generator), dones, {
             "time_outs": torch.zeros(self.num_envs)}
-
-
-def raw_render_fps(bundle: SceneBundle, size: int, frames: int, seed: int = 0) -> float:
-    """Frames/s of one BundleViewer camera (RGB + depth) at ``size`` px, over free points of the home."""
-    viewer = BundleViewer(bundle, size, size)
-    pts = bundle.navmap.sample_free(np.random.default_rng(seed), 16, island=bundle.navmap.largest_island)
-    viewer.view(pts[0], 0.0)  # warm-up: the first picture compiles shaders
-    t = time.perf_counter()
-    for k in range(frames):
-        viewer.view(pts[k % len(pts)], 0.17 * k)
-    return frames / (time.perf_counter() - t)
 
 
 def learner_sps(env: Any, steps_per_env: int, iterations: int, ppo: dict[str, Any]) -> float:
@@ -120,7 +109,7 @@ def training_perf_rows(scene: str | None = None, data_root: str | Path | None = 
         save_checkpoint(vae_file, TwinVAE(make_config("cpu", width=size)))
         encoder = TwinEncoder.load(vae_file, use_mu=True)
         with tqdm(total=5, desc="training perf", unit="run") as bar:
-            raw = raw_render_fps(bundle, size, frames)
+            raw = raw_render_fps(bundle, size, frames, np.random.default_rng(seed))
             bar.update(1)
             learner = learner_sps(RandomObsVecEnv(cached_envs, seed=seed), steps_per_env, iterations, CPU_PPO)
             bar.update(1)
