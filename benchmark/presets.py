@@ -1,7 +1,8 @@
 """Experiment presets for ``benchmark run`` (plain dicts).
 
-``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 45 minutes
-on a 2-core machine at 64x64. ``paper``: the paper's sizes (192 px VAE, ~80k-episode curricula).
+``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 50 minutes
+on a fresh 2-core machine at 64x64 (VAE, latent cache, 2.5M training steps, evaluation). ``paper``: the paper's
+sizes (192 px VAE, ~80k-episode curricula).
 The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset, with the
 paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PAPER_PPO``).
 """
@@ -76,11 +77,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         "rendered_envs": 8,
         "eval_envs": 8,
         "num_steps_per_env": 64,
-        "budget": 4_000_000,
+        "budget": 2_500_000,
         "save_interval": 20,
         "curriculum_scale": 0.25,
-        "steps_per_episode": 80,
-        "expected_sps": {"cached": 2500, "rendered": 150},
+        "steps_per_episode": 72,
+        "expected_sps": {"cached": 1450, "rendered": 150},
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,

@@ -21,6 +21,7 @@ from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
 from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, train_cfg
 from agents.policy.cached_env import CachedPointNavEnv
+from agents.policy.history import write_history
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
 from benchmark.presets import OBS_MODES, get_preset
@@ -258,6 +259,7 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
         eval_env.close()
     title = f"{cfg['task']} {cfg['curriculum']} on {bundle.name} ({preset['name']})"
     plot_training_curve(vec.history, run_dir / "training_curve.png", title)
+    write_history(vec.history, run_dir / "history.csv")
     plot_trajectories(bundle.navmap, result.trajectories, run_dir / "trajectories.png", title)
     metrics = {
         "test": result.summary(),
