@@ -10,7 +10,7 @@ from scene_import.errors import AstarNavError
 from scene_import.paths import DEFAULT_DATA_ROOT, ENV_VAR
 
 # verb modules, in the order ``benchmark --help`` lists them
-COMMAND_MODULES = ("run", "scenes", "episodes", "vae", "eval", "submit", "leaderboard", "perf")
+COMMAND_MODULES = ("run", "study", "scenes", "episodes", "vae", "eval", "submit", "leaderboard", "perf")
 
 
 def common_parser() -> argparse.ArgumentParser:

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
 
@@ -50,6 +51,7 @@ def write_manifest(run_dir: Path, cfg: dict[str, Any], checkpoint: Path, vae: Pa
         checkpoint=str(Path(checkpoint).relative_to(run_dir)),
         artifacts={"training_curve": "training_curve.png", "trajectories": "trajectories.png"},
         extra={"use_mu": bool(use_mu), "task": cfg["task"], "scene": cfg["scene"]},
+        eval_waypoints=waypoints_at_test(cfg["curriculum"]),
     )
     manifest.save(run_dir / "manifest.json")
     return manifest
@@ -63,8 +65,7 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
     try:  # the run's own entry stands whatever happens to the baselines beside it
-        baselines = [o.message for o in submit_baselines(bench, root, limits=limits,
-                                                          sensor_size=int(cfg["preset"]["sensor"]))]
+        baselines = record_baselines(bench, root, episodes, int(cfg["preset"]["sensor"]))
     except LeaderboardError as exc:
         baselines = [f"baselines not submitted: {exc}"]
     with Store.open(root) as store:
@@ -74,6 +75,12 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
     if outcome.result is not None and outcome.result.ok:
         out["episodes"], out["trajectories"] = run_view(outcome.result.episodes, outcome.result.trajectories)
     return out
+
+
+def record_baselines(bench: str, root: Path, episodes: int, sensor: int) -> list[str]:
+    """The random and A* oracle entries beside a run's (evaluated once per benchmark and episode count)."""
+    limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
+    return [o.message for o in submit_baselines(bench, root, limits=limits, sensor_size=sensor)]
 
 
 def run_view(episodes: list[dict[str, Any]], trajectories: list[dict[str, Any]]

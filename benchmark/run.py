@@ -8,6 +8,7 @@ import contextlib
 import math
 import re
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ from benchmark.presets import OBS_MODES, get_preset
 from benchmark.record import record_run, test_episodes_path, write_manifest
 from benchmark.rundir import check_free, discard_unstarted, open_train_log
 from benchmark.schedule import plan_schedule
-from curricula import CURRICULUM_NAMES, make_curriculum
+from curricula import CURRICULUM_NAMES, make_curriculum, waypoints_at_test
 from scene_import import SceneBundle, build_procedural
 from scene_import.atomic import write_json
 from scene_import.errors import AstarNavError
@@ -153,18 +154,22 @@ def obs_mode(args: Any, preset: dict[str, Any]) -> str:
     return mode
 
 
-def training_env(cfg: dict[str, Any], bundle: SceneBundle, train_path: Path, curriculum: Any, encoder: TwinEncoder,
-                 vae_file: Path, root: Path, rebuild_cache: bool = False) -> Any:
+def training_cache(cfg: dict[str, Any], inputs: RunInputs, rebuild: bool = False) -> Any:
+    """The run's latent cache: loaded, built when missing, refused (with the flag that rebuilds it) on mismatch."""
+    spec = LatticeSpec(float(cfg["preset"]["lattice_spacing"]))
+    return open_cache(inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild)
+
+
+def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cache: bool = False) -> Any:
     """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg["obs"]`` says."""
     preset, seed = cfg["preset"], int(cfg["seed"])
     if cfg["obs"] == "cached":
-        cache = open_cache(bundle, vae_file, encoder, LatticeSpec(float(preset["lattice_spacing"])),
-                           rebuild=rebuild_cache)
-        return CachedPointNavEnv(bundle, load_episodes(train_path, bundle), cache, preset["num_envs"],
-                                 goal_provider=curriculum, seed=seed)
-    return make_env(scene=bundle.name, episodes=train_path, split="train", num_envs=preset["rendered_envs"],
-                    sensor_width=preset["sensor"], sensor_height=preset["sensor"], goal_provider=curriculum,
-                    data_root=root, seed=seed)
+        return CachedPointNavEnv(inputs.bundle, load_episodes(inputs.train_path, inputs.bundle),
+                                 training_cache(cfg, inputs, rebuild_cache), preset["num_envs"],
+                                 goal_provider=inputs.curriculum, seed=seed)
+    return make_env(scene=inputs.bundle.name, episodes=inputs.train_path, split="train",
+                    num_envs=preset["rendered_envs"], sensor_width=preset["sensor"], sensor_height=preset["sensor"],
+                    goal_provider=inputs.curriculum, data_root=root, seed=seed)
 
 
 def announce_schedule(curriculum: Any, cfg: dict[str, Any], sps: float | None = None) -> None:
@@ -197,15 +202,30 @@ def execute(args: Any) -> dict[str, Any]:
         return _run(run_dir, cfg, root, t0, bool(getattr(args, "rebuild_cache", False)))
 
 
-def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cache: bool = False) -> dict[str, Any]:
+@dataclass
+class RunInputs:
+    """What a run trains and tests on: scene, curriculum, episode files and the frozen VAE."""
+
+    bundle: SceneBundle
+    curriculum: Any
+    train_path: Path
+    test_path: Path
+    vae_file: Path
+    encoder: TwinEncoder
+
+
+def prepare_inputs(cfg: dict[str, Any], root: Path, announce: bool = True) -> RunInputs:
+    """Scene, curriculum, train and test episodes and VAE of a run config, each built when missing.
+
+    ``cfg`` gains the VAE path, scene hash and episode files. ``benchmark study`` calls this once before its
+    runs start in parallel, so that they share (and never race to build) one VAE and one set of files.
+    """
     preset, seed = cfg["preset"], int(cfg["seed"])
-    require_render_device()
-    torch.manual_seed(seed)
-    np.random.seed(seed)
     bundle = prepare_scene(cfg["scene"], root)
     curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
     cfg.setdefault("obs", "rendered")  # runs made before the latent cache trained on rendered frames
-    announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))  # before the long parts
+    if announce:  # before the long parts
+        announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
     test_path = test_episodes_path(cfg["task"], bundle.name, root) or prepare_episodes(
@@ -213,11 +233,21 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     vae_file, encoder = prepare_vae(bundle, preset)
     cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
                test_episodes=str(test_path))
+    return RunInputs(bundle, curriculum, train_path, test_path, vae_file, encoder)
+
+
+def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cache: bool = False) -> dict[str, Any]:
+    preset, seed = cfg["preset"], int(cfg["seed"])
+    require_render_device()
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    inputs = prepare_inputs(cfg, root)
+    bundle, curriculum, encoder, vae_file = inputs.bundle, inputs.curriculum, inputs.encoder, inputs.vae_file
     run_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_dir / "config.json", cfg)
     t_prep = time.time()
 
-    env = training_env(cfg, bundle, train_path, curriculum, encoder, vae_file, root, rebuild_cache)
+    env = training_env(cfg, inputs, root, rebuild_cache)
     if preset.get("torch_threads"):
         torch.set_num_threads(int(preset["torch_threads"]))
     per_it = env.num_envs * preset["num_steps_per_env"]
@@ -251,9 +281,11 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     if board is not None and board.get("episodes"):
         result = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
     else:
-        eval_env = make_env(scene=bundle.name, episodes=test_path, split="test", num_envs=preset["eval_envs"],
+        waypoints = waypoints_at_test(cfg["curriculum"])  # WP-N agents are tested with their A* waypoints
+        eval_env = make_env(scene=bundle.name, episodes=inputs.test_path, split="test", num_envs=preset["eval_envs"],
                             sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root,
-                            seed=seed, shuffle=False)
+                            seed=seed, shuffle=False,
+                            goal_provider=make_curriculum(f"wp{waypoints}", bundle.navmap) if waypoints else None)
         n_test = min(preset["test_episodes"], len(eval_env.episodes))
         result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), n_test, seed=seed)
         eval_env.close()
@@ -263,6 +295,7 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     plot_trajectories(bundle.navmap, result.trajectories, run_dir / "trajectories.png", title)
     metrics = {
         "test": result.summary(),
+        "test_waypoints": waypoints_at_test(cfg["curriculum"]),  # A* waypoints given at test time (WP-N)
         "test_episodes": result.episodes,
         "train": {"iterations": runner.current_learning_iteration + 1, "steps": vec.total_steps,
                   "episodes": vec.total_episodes, "success_ema": vec.success_ema, "spl_ema": vec.spl_ema,

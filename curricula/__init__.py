@@ -11,7 +11,7 @@ Public face::
 """
 
 from .errors import CurriculumError, NoPathError
-from .factory import CURRICULUM_NAMES, make_curriculum
+from .factory import CURRICULUM_NAMES, make_curriculum, waypoints_at_test
 from .planner import AStarPlanner, PlannedPath, plan_path
 from .providers import AdaptiveCurriculum, Curriculum, FWPCurriculum, SWPCurriculum, WaypointCurriculum
 from .schedules import SWP_BOUNDARIES, SWP_STAGES, fwp_fraction, swp_waypoints
@@ -33,4 +33,5 @@ __all__ = [
     "make_curriculum",
     "plan_path",
     "swp_waypoints",
+    "waypoints_at_test",
 ]

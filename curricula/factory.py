@@ -42,3 +42,11 @@ def make_curriculum(name: str, navmap: NavMap, scale: float = 1.0, **kw: Any) ->
     except TypeError as exc:  # an option that this curriculum does not take
         raise CurriculumError(f"curriculum {name!r}: {exc}") from exc
     raise CurriculumError(f"unknown curriculum {name!r}; known curricula: {', '.join(CURRICULUM_NAMES)}")
+
+
+def waypoints_at_test(name: str) -> int:
+    """How many A* waypoints a ``name`` agent is tested with: N for WP-N (which trains with N waypoints in every
+    episode and needs them at test time, as in the paper), 0 (the final goal alone) for every other curriculum."""
+    match = re.fullmatch(r"wp(\d+)", str(name).strip().lower())
+    return int(match.group(1)) if match and int(match.group(1)) > 1 else 0
+

@@ -95,6 +95,10 @@ class Curriculum:
         """The episode count from which episodes play the final goal alone (None: never, or performance)."""
         return 0 if self.n_waypoints() == 1 else None
 
+    def final_stage(self) -> int | None:
+        """The stage number whose episodes play the final goal alone (None: no stage does, e.g. WP-N)."""
+        return 0 if self.n_waypoints() == 1 else None
+
     def state_dict(self) -> dict[str, Any]:
         return {"curriculum": self.name, "config": self.config(), "episodes": self.episodes}
 
@@ -152,6 +156,9 @@ class SWPCurriculum(Curriculum):
     def final_goal_from(self) -> int | None:
         return self.schedule()[-1][1]
 
+    def final_stage(self) -> int | None:
+        return len(self.stages) - 1 if self.stages[-1] == 1 else None
+
 
 class FWPCurriculum(Curriculum):
     """FWP: one waypoint at fraction f of the A* path length, then the goal; f rises linearly."""
@@ -184,6 +191,9 @@ class FWPCurriculum(Curriculum):
 
     def final_goal_from(self) -> int | None:
         return self._end_episode() if self.end == 1.0 else None
+
+    def final_stage(self) -> int | None:
+        return 1 if self.end == 1.0 else None
 
     def _end_episode(self) -> int:
         return int(round(self.span * self.scale))
@@ -243,6 +253,9 @@ class AdaptiveCurriculum(Curriculum):
 
     def final_goal_from(self) -> int | None:
         return None
+
+    def final_stage(self) -> int | None:
+        return len(self.stages) - 1 if self.stages[-1] == 1 else None
 
     def state_dict(self) -> dict[str, Any]:
         return {**super().state_dict(), "stage": self._stage, "episodes_in_stage": self.episodes_in_stage,

@@ -111,6 +111,17 @@ def next_pose(env: Any, info: dict[str, Any], k: int) -> dict[str, Any]:
     return pose
 
 
+def waypoint_goals(job: dict[str, Any]) -> dict[str, Any]:
+    """``goal_provider`` for a WP-N agent (its N A* waypoints, deterministic per episode), else nothing."""
+    n = int(job["manifest"].get("eval_waypoints") or 0)
+    if n == 0:
+        return {}
+    from curricula import WaypointCurriculum
+    from scene_import.bundle import SceneBundle
+
+    return {"goal_provider": WaypointCurriculum(SceneBundle.load(job["scene"], job["data_root"]).navmap, n)}
+
+
 def _child(conn: Any, job: dict[str, Any]) -> None:
     """Child process entry: build env and agent, play the episodes, stream results through ``conn``."""
     try:
@@ -143,6 +154,7 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
             data_root=job["data_root"],
             seed=job["seed"],
             obs_mode=job["obs_mode"],
+            **waypoint_goals(job),
         )
         weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
         ctx = {

@@ -79,6 +79,11 @@ class Entry:
         return self.full_episodes is not None and self.episodes < self.full_episodes
 
     @property
+    def waypoints(self) -> int:
+        """A* waypoints given at test time (WP-N agents): ranked apart from final-goal-only entries."""
+        return int(self.manifest.get("eval_waypoints") or 0)
+
+    @property
     def episodes(self) -> int:
         return self.estimates["spl"].n
 
@@ -148,7 +153,8 @@ def leaderboard(
         full = (store.benchmark(bench) or {}).get("n_episodes")
         for e in entries:
             e.full_episodes = full
-        entries.sort(key=lambda e: (e.partial, -e.episodes))  # stable: keeps the SPL order inside a group
+        # stable: keeps the SPL order inside a group
+        entries.sort(key=lambda e: (e.partial, -e.episodes, e.waypoints))
         for group in entry_groups(entries):
             for i, e in enumerate(group[1], 1):
                 e.rank = i
@@ -163,6 +169,8 @@ def entry_groups(entries: Sequence[Entry]) -> list[tuple[str, list[Entry]]]:
         title = e.benchmark
         if e.partial:
             title += f": partial, first {e.episodes} of {e.full_episodes} episodes (ranked apart from full entries)"
+        if e.waypoints:
+            title += f": tested with {e.waypoints} A* waypoints (the WP-N protocol; ranked apart)"
         if groups and groups[-1][0] == title:
             groups[-1][1].append(e)
         else:

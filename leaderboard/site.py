@@ -33,7 +33,7 @@ img { max-width: 520px; border: 1px solid #ddd; margin: 6px; }
 LEFT = {"name", "agent", "curriculum"}
 
 
-def _page(title: str, body: str) -> str:
+def html_page(title: str, body: str) -> str:
     return (
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
         f"<style>{CSS}</style></head><body>\n{body}\n</body></html>\n"
@@ -58,12 +58,24 @@ def _table(entries: list[Entry]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n" + "\n".join(rows) + "\n</tbody></table>"
 
 
-def _index(store: Store, entries: list[Entry], benchmarks: list[str]) -> str:
+STUDY_FILES = ("index.html", "curves.png", "paths.png", "table.md", "results.csv")
+
+
+def study_pages(root: str | Path | None) -> list[Path]:
+    """Study folders of the data root that have a page (``benchmark study`` writes them)."""
+    return sorted(p.parent for p in (data_root(root) / "studies").glob("*/index.html"))
+
+
+def _index(store: Store, entries: list[Entry], benchmarks: list[str], studies: list[str] = ()) -> str:
     parts = [
         "<h1>astar-nav-bench leaderboard</h1>",
         '<p class="muted">RGB-D PointNav. Greedy actions, 500 steps, success within 0.2 m, metrics averaged '
         "over held-out test episodes; ranked by SPL, then success; ± is the 95% confidence interval.</p>",
     ]
+    if studies:
+        links = "".join(f'<li><a href="studies/{html.escape(n)}/index.html">{html.escape(n)}</a></li>'
+                        for n in studies)
+        parts.append(f"<h2>Studies (curricula compared across seeds)</h2><ul>{links}</ul>")
     for bench in benchmarks:
         rec = store.benchmark(bench) or {}
         rows = [e for e in entries if e.benchmark == bench]
@@ -90,7 +102,7 @@ def _index(store: Store, entries: list[Entry], benchmarks: list[str]) -> str:
             '<h2>Failed evaluations</h2><table><thead><tr><th class="l">name</th><th class="l">benchmark'
             f'</th><th class="l">reason</th><th>when</th></tr></thead><tbody>{items}</tbody></table>'
         )
-    return _page("astar-nav-bench leaderboard", "\n".join(parts))
+    return html_page("astar-nav-bench leaderboard", "\n".join(parts))
 
 
 def trajectories_png(store: Store, e: Entry, out: Path, root: str | Path | None) -> bool:
@@ -173,7 +185,7 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str], videos: list[str
             else '<p class="muted">not available for this entry</p>'
         )
     body.append("<h2>Episode videos</h2>" + _videos_html(videos or []))
-    return _page(f"{e.name} - astar-nav-bench", "\n".join(body))
+    return html_page(f"{e.name} - astar-nav-bench", "\n".join(body))
 
 
 def build_site(store: Store, out: str | Path, benchmark: str | None = None, root: str | Path | None = None) -> Path:
@@ -190,10 +202,17 @@ def build_site(store: Store, out: str | Path, benchmark: str | None = None, root
         if benchmark
         else sorted({e.benchmark for e in entries} | {s["benchmark"] for s in store.failures()})
     )
+    studies = study_pages(root)
     with atomic_dir(out, overwrite=True, protected=protected) as tmp:
         (tmp / "entries").mkdir()
         (tmp / "img").mkdir()
-        (tmp / "index.html").write_text(_index(store, entries, benchmarks), encoding="utf-8")
+        (tmp / "index.html").write_text(_index(store, entries, benchmarks, [p.name for p in studies]),
+                                        encoding="utf-8")
+        for folder in studies:
+            (tmp / "studies" / folder.name).mkdir(parents=True)
+            for name in STUDY_FILES:
+                if (folder / name).is_file():
+                    shutil.copyfile(folder / name, tmp / "studies" / folder.name / name)
         for e in entries:
             images: dict[str, str] = {}
             dest = tmp / "img" / f"{_entry_slug(e)}-trajectories.png"

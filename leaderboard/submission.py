@@ -43,6 +43,9 @@ class Manifest:
     checkpoint: str | None = None
     artifacts: dict[str, str] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    eval_waypoints: int = 0  # WP-N agents: tested with N A* waypoints (the paper's protocol), ranked apart
+
+    MAX_WAYPOINTS = 10
 
     _TYPES = {
         "agent_kind": str,
@@ -53,6 +56,7 @@ class Manifest:
         "code_version": str,
         "sensor_width": int,
         "sensor_height": int,
+        "eval_waypoints": int,
     }
 
     @classmethod
@@ -83,6 +87,9 @@ class Manifest:
             raise SubmissionRefused(
                 f"{where}: sensor size {m.sensor_width}x{m.sensor_height} is out of 8..1024"
             )
+        if m.eval_waypoints != 0 and not 2 <= m.eval_waypoints <= cls.MAX_WAYPOINTS:
+            raise SubmissionRefused(f"{where}: eval_waypoints = {m.eval_waypoints} must be 0 (the final goal "
+                                    f"alone) or 2..{cls.MAX_WAYPOINTS} (a WP-N agent's A* waypoints)")
         if not isinstance(m.artifacts, dict) or not all(isinstance(v, str) for v in m.artifacts.values()):
             raise SubmissionRefused(f"{where}: manifest 'artifacts' must map names to relative paths")
         return m

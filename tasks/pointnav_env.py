@@ -72,6 +72,10 @@ class PointNavEnv(BaseEnv):
         self.num_actions = 4 if self.stop_action else 3
         self.sensor_size = (int(sensor_width), int(sensor_height))
         self._pick_rng = np.random.default_rng(episode_seed)
+        # CPU renderer, several envs in one batch: get_obs only queues the picture (take_picture) and
+        # read_pictures fills it in later, so that the batch renders every env's view before reading any
+        self.defer_pictures = False
+        self._pending_picture = False
         super().__init__(*args, robot_uids="none", **kwargs)
         self.single_action_space = gym.spaces.Discrete(self.num_actions)
         self._orig_single_action_space = self.single_action_space
@@ -215,15 +219,27 @@ class PointNavEnv(BaseEnv):
             cam.capture()
             if self.gpu_sim_enabled or self.backend.render_backend == "sapien_cuda":
                 obs.update(self._frames_torch(cam, visual.rgb, visual.depth))
-            else:  # CPU renderer: numpy pictures, converted exactly as scene_import's BundleViewer does
-                raw = cam.camera._render_cameras[0]
-                frame = picture_to_frame(raw.get_picture("Color"), raw.get_picture("Position"), MAX_DEPTH)
-                if visual.rgb:
-                    obs["rgb"] = torch.from_numpy(frame.rgb)[None]
-                if visual.depth:
-                    obs["depth"] = torch.from_numpy(frame.depth)[None]
+            else:
+                self._pending_picture = True
+                if not self.defer_pictures:
+                    self.read_pictures(obs)
         obs["pointgoal"] = pointgoal
         obs["heading"] = heading
+        return obs
+
+    def read_pictures(self, obs: dict) -> dict:
+        """Fill ``obs`` with the CPU renderer's queued picture (numpy, converted exactly as scene_import's
+        BundleViewer does); a no-op when nothing is queued."""
+        if not self._pending_picture:
+            return obs
+        self._pending_picture = False
+        visual = self.obs_mode_struct.visual
+        raw = self._sensors["rgbd"].camera._render_cameras[0]
+        frame = picture_to_frame(raw.get_picture("Color"), raw.get_picture("Position"), MAX_DEPTH)
+        if visual.rgb:
+            obs["rgb"] = torch.from_numpy(frame.rgb)[None]
+        if visual.depth:
+            obs["depth"] = torch.from_numpy(frame.depth)[None]
         return obs
 
 

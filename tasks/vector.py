@@ -40,6 +40,9 @@ class PointNavVecEnv:
         self._seed = seed
         self.order = EpisodeOrder(len(self.episodes), shuffle, seed)
         self._pick = self.order.next
+        self.deferred = len(envs) > 1  # N CPU envs: queue every env's picture, then read them all
+        for env in envs:
+            env.defer_pictures = self.deferred
 
     def reset(self, seed: int | None = None) -> tuple[dict, dict]:
         """Reset every env to a new episode; ``seed`` restarts the episode order."""
@@ -51,6 +54,7 @@ class PointNavVecEnv:
             o, i = env.reset(seed=self._seed + k, options={"episode_index": self._pick(env.num_envs)})
             obs.append(o)
             infos.append(i)
+        obs = [env.read_pictures(o) for env, o in zip(self.envs, obs, strict=True)]
         info = _cat(infos)
         return _cat(obs), {"positions": info["positions"], "yaw": info["yaw"],
                            "episode_index": info["episode_index"]}
@@ -72,7 +76,10 @@ class PointNavVecEnv:
             if bool(done.any()):
                 idx = torch.nonzero(done).reshape(-1)
                 new_obs, new_info = env.reset(options={"env_idx": idx, "episode_index": self._pick(len(idx))})
-                obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
+                if self.deferred:  # one CPU env, all of it reset: the new episode's view (still queued)
+                    obs = new_obs
+                else:
+                    obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
                 info["next_positions"] = new_info["positions"].clone()
                 info["next_episode_index"] = new_info["episode_index"].clone()
             else:
@@ -83,6 +90,7 @@ class PointNavVecEnv:
             term_l.append(term)
             trunc_l.append(trunc)
             info_l.append(info)
+        obs_l = [env.read_pictures(o) for env, o in zip(self.envs, obs_l, strict=True)]
         info = _cat(info_l, STEP_INFO_KEYS)
         done = info["done"]
         out_info = {"positions": info["positions"], "yaw": info["yaw"],

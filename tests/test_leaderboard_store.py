@@ -112,6 +112,26 @@ def test_partial_entries_are_ranked_apart_from_full_ones(tmp_path, capsys):
     assert index.index('data-name="full-run"') < index.index("partial, first 50") < index.index('data-name="fifty"')
 
 
+def test_entries_tested_with_waypoints_are_ranked_apart(tmp_path):
+    from leaderboard.ranking import entry_groups
+    from leaderboard.submission import Manifest, SubmissionRefused
+
+    rng = np.random.default_rng(4)
+    store = make_store(tmp_path / "lb.sqlite")
+    helped = [dict(r, success=1.0, spl=0.95) for r in rows(rng, 200, 1.0, 1.0)]  # A* waypoints make it easy
+    store.add_submission("wp4-run", "4" * 64, BENCH, SHA_EP, manifest(curriculum="wp4", eval_waypoints=4), helped, 1.0)
+    store.add_submission("plain", "5" * 64, BENCH, SHA_EP, manifest(), rows(rng, 200, 0.5, 0.6), 1.0)
+    entries = leaderboard(store, BENCH)
+    assert [(e.name, e.rank, e.waypoints) for e in entries] == [("plain", 1, 0), ("wp4-run", 1, 4)]
+    titles = [title for title, _ in entry_groups(entries)]
+    assert titles == [BENCH, f"{BENCH}: tested with 4 A* waypoints (the WP-N protocol; ranked apart)"]
+    for bad in (1, 11, -2):
+        with pytest.raises(SubmissionRefused, match="eval_waypoints"):
+            Manifest.from_dict(manifest(eval_waypoints=bad), "m.json")
+    with pytest.raises(SubmissionRefused, match="eval_waypoints"):
+        Manifest.from_dict(manifest(eval_waypoints="4"), "m.json")
+
+
 def test_duplicate_checkpoint_and_name_clash(tmp_path):
     store = make_store(tmp_path / "lb.sqlite")
     ep = rows(np.random.default_rng(1), 10, 0.5, 0.5)

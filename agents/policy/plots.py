@@ -14,13 +14,13 @@ import numpy as np  # noqa: E402
 from scene_import.atomic import atomic_file  # noqa: E402
 
 
-def _save(fig: Any, path: Path) -> None:
+def save_figure(fig: Any, path: Path) -> None:
     with atomic_file(Path(path), "wb") as fh:
         fig.savefig(fh, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
-def _smooth(x: np.ndarray, window: int) -> np.ndarray:
+def smooth(x: np.ndarray, window: int) -> np.ndarray:
     if len(x) == 0:
         return x
     window = max(1, min(window, len(x)))
@@ -37,8 +37,8 @@ def plot_training_curve(history: list[dict[str, float]], path: Path, title: str 
     if history:
         ep = np.array([h["episode"] for h in history])
         window = max(10, len(history) // 20)
-        ax.plot(ep, _smooth(np.array([h["success"] for h in history]), window), label="success")
-        ax.plot(ep, _smooth(np.array([h["spl"] for h in history]), window), label="SPL")
+        ax.plot(ep, smooth(np.array([h["success"] for h in history]), window), label="success")
+        ax.plot(ep, smooth(np.array([h["spl"] for h in history]), window), label="SPL")
         stage = np.array([h["stage"] for h in history])
         for i in np.nonzero(np.diff(stage))[0]:
             ax.axvline(ep[i + 1], color="grey", lw=0.6, ls=":")
@@ -51,17 +51,23 @@ def plot_training_curve(history: list[dict[str, float]], path: Path, title: str 
     else:
         ax.text(0.5, 0.5, "no training episode finished", ha="center", va="center", transform=ax.transAxes)
     ax.grid(alpha=0.3)
-    _save(fig, path)
+    save_figure(fig, path)
     return Path(path)
+
+
+def draw_navmap(ax: Any, navmap: Any) -> None:
+    """The navigable map (light: free) in world metres, equal aspect."""
+    nx, ny = navmap.free.shape
+    x0, y0 = navmap.origin
+    extent = (x0, x0 + nx * navmap.resolution, y0, y0 + ny * navmap.resolution)
+    ax.imshow(navmap.free.T, origin="lower", extent=extent, cmap="Greys_r", alpha=0.5)
+    ax.set_aspect("equal")
 
 
 def plot_trajectories(navmap: Any, trajectories: list[dict[str, Any]], path: Path, title: str = "") -> Path:
     """Test trajectories over the navigable map: green succeeded, red failed; circles start, stars goal."""
     fig, ax = plt.subplots(figsize=(6, 6))
-    nx, ny = navmap.free.shape
-    x0, y0 = navmap.origin
-    extent = (x0, x0 + nx * navmap.resolution, y0, y0 + ny * navmap.resolution)
-    ax.imshow(navmap.free.T, origin="lower", extent=extent, cmap="Greys_r", alpha=0.5)
+    draw_navmap(ax, navmap)
     for t in trajectories:
         p = np.asarray(t["path"])
         if len(p) == 0:
@@ -75,5 +81,5 @@ def plot_trajectories(navmap: Any, trajectories: list[dict[str, Any]], path: Pat
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title)
-    _save(fig, path)
+    save_figure(fig, path)
     return Path(path)

@@ -1,0 +1,198 @@
+"""A study's results from its runs' own files: ``results.csv``, ``table.md`` and ``index.html``.
+
+Every number comes from a run's ``metrics.json`` (the leaderboard's evaluation of it on the benchmark's held-out
+episodes) and ``history.csv`` (its training episodes); nothing is computed twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.policy.history import read_history
+from curricula import make_curriculum, waypoints_at_test
+from scene_import.atomic import atomic_file
+from scene_import.bundle import SceneBundle
+
+from .spec import BASELINE_CURRICULUM, StudySpec, study_dir
+from .stats import EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
+
+# The paper's 500-episode test results (SPL, success); WP-N row: its range over N, tested with waypoints.
+PAPER = {"pointnav": ("0.73", "0.852"), "swp10": ("0.91", "0.96"), "fwp": ("0.77", "0.90"),
+         "wp": ("0.85-0.92", ">= 0.98")}
+METRICS = ("spl", "success", "softspl")
+CSV_FIELDS = ("curriculum", "seed", "run", "preset", "budget", "test_waypoints", "spl", "success", "softspl",
+              "test_episodes", "train_steps", "train_episodes", "episodes_to_0.8", "wall_min")
+
+
+@dataclass
+class RunResult:
+    """One finished run of the grid, read from its folder."""
+
+    curriculum: str
+    seed: int
+    run: str
+    run_dir: Path
+    metrics: dict[str, Any]
+    history: dict[str, list[float]] = field(default_factory=dict)
+    episodes_to: int | None = None
+
+    @property
+    def test(self) -> dict[str, float]:
+        return self.metrics["test"]
+
+    def per_episode(self, metric: str) -> list[float]:
+        return [float(e[metric]) for e in self.metrics.get("test_episodes", [])]
+
+    def csv_row(self, spec: StudySpec) -> list[Any]:
+        m, train = self.test, self.metrics.get("train", {})
+        return [self.curriculum, self.seed, self.run, spec.preset, spec.budget, waypoints_at_test(self.curriculum),
+                *(f"{m.get(k, float('nan')):.4f}" for k in METRICS), int(m.get("episodes", 0)),
+                train.get("steps", ""), train.get("episodes", ""),
+                "" if self.episodes_to is None else self.episodes_to,
+                f"{self.metrics.get('seconds', {}).get('total', float('nan')) / 60:.1f}"]
+
+
+def collect(spec: StudySpec, root: Path) -> list[RunResult]:
+    """The grid's finished runs (``metrics.json`` written), in grid order, with their sample efficiency."""
+    navmap = None
+    out = []
+    for curriculum, seed in spec.cells():
+        name = spec.run_name(curriculum, seed)
+        run_dir = Path(root) / "runs" / name
+        if not (run_dir / "metrics.json").is_file():
+            continue
+        res = RunResult(curriculum, seed, name, run_dir, json.loads((run_dir / "metrics.json").read_text()))
+        if (run_dir / "history.csv").is_file():
+            if navmap is None:
+                navmap = SceneBundle.load(spec.scene, root).navmap
+            res.history = read_history(run_dir / "history.csv")
+            final = make_curriculum(curriculum, navmap).final_stage()
+            res.episodes_to = episodes_to_success(res.history["episode"], res.history["success"],
+                                                  res.history["stage"], final)
+        out.append(res)
+    return out
+
+
+def paper_numbers(curriculum: str) -> tuple[str, str]:
+    if curriculum in PAPER:
+        return PAPER[curriculum]
+    return PAPER["wp"] if waypoints_at_test(curriculum) else ("-", "-")
+
+
+def comparisons(results: Sequence[RunResult], metric: str = "spl") -> dict[str, Paired]:
+    """Each curriculum against PointNav on the same test episodes (per-episode means over seeds)."""
+    by = _by_curriculum(results)
+    if BASELINE_CURRICULUM not in by:
+        return {}
+    ref = _episode_means(by[BASELINE_CURRICULUM], metric)
+    out = {}
+    for cur, runs in by.items():
+        mine = _episode_means(runs, metric)
+        if cur != BASELINE_CURRICULUM and mine is not None and ref is not None and len(mine) == len(ref):
+            out[cur] = paired_difference(mine, ref)
+    return out
+
+
+def _by_curriculum(results: Sequence[RunResult]) -> dict[str, list[RunResult]]:
+    by: dict[str, list[RunResult]] = {}
+    for r in results:
+        by.setdefault(r.curriculum, []).append(r)
+    return by
+
+
+def _episode_means(runs: Sequence[RunResult], metric: str) -> np.ndarray | None:
+    lists = [r.per_episode(metric) for r in runs]
+    if not lists or len({len(x) for x in lists}) != 1 or not lists[0]:
+        return None
+    return np.mean(np.asarray(lists, dtype=np.float64), axis=0)
+
+
+TABLE_HEAD = ("curriculum", "tested with", "seeds", "SPL", "success", "SoftSPL",
+              f"train episodes to success {EFFICIENCY_THRESHOLD}", "SPL vs PointNav (paired)", "verdict",
+              "paper SPL", "paper success")
+
+
+def table_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
+    """One row per curriculum: mean ± 95% CI (t, across seeds), sample efficiency, paired test, the paper's."""
+    by, paired = _by_curriculum(results), comparisons(results)
+    rows = []
+    for cur in spec.curricula:
+        runs = by.get(cur, [])
+        est = {k: t_interval([r.test.get(k) for r in runs]) for k in METRICS}
+        reached = [r.episodes_to for r in runs if r.episodes_to is not None]
+        eff = "-" if not runs else f"{_int_ci(t_interval(reached))} ({len(reached)}/{len(runs)} reached)"
+        wp = waypoints_at_test(cur)
+        p = paired.get(cur)
+        rows.append([cur, f"{wp} A* waypoints" if wp else "final goal", f"{len(runs)}/{len(spec.seeds)}",
+                     *(str(est[k]) for k in METRICS), eff,
+                     "reference" if cur == BASELINE_CURRICULUM else (str(p) if p else "-"),
+                     "-" if p is None else p.verdict(), *paper_numbers(cur)])
+    return rows
+
+
+def _int_ci(ci: MeanCI) -> str:
+    if ci.n == 0:
+        return "-"
+    return f"{ci.mean:,.0f}" if ci.n == 1 else f"{ci.mean:,.0f} ± {ci.half:,.0f}"
+
+
+def markdown_table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
+    """The study's settings and totals, one line each (the table's preamble)."""
+    wall = sum(r.metrics.get("seconds", {}).get("total", 0.0) for r in results) / 3600
+    return [f"Study `{spec.name}`: task {spec.task} on {spec.scene}, preset {spec.preset}, "
+            f"budget {spec.budget:,} env steps per run, curricula {', '.join(spec.curricula)}, "
+            f"seeds {', '.join(map(str, spec.seeds))}.",
+            f"Finished runs: {len(results)} of {len(spec.cells())} ({wall:.1f} h of run time in all).",
+            "Test: the benchmark's held-out episodes, rendered, greedy; mean ± 95% t interval across seeds. "
+            "WP-N agents are tested with their N A* waypoints, as in the paper; all others with the final goal "
+            "alone. Paired: per-episode SPL (mean over seeds) minus PointNav's on the same episodes, mean "
+            "[bootstrap 95% CI], Wilcoxon signed-rank p. Sample efficiency: training episodes until the running "
+            f"success over the last 200 final-goal-only training episodes first reaches {EFFICIENCY_THRESHOLD}."]
+
+
+def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> dict[str, Path]:
+    """``results.csv``, ``table.md`` and ``index.html`` in the study folder (each written atomically)."""
+    folder = study_dir(root, spec.name)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_FIELDS)
+    writer.writerows(r.csv_row(spec) for r in results)
+    rows = table_rows(spec, results)
+    md = "\n\n".join(["\n".join(describe(spec, results)), markdown_table(TABLE_HEAD, rows)]) + "\n"
+    out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
+    for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, rows))):
+        with atomic_file(out[key], "w") as fh:
+            fh.write(text)
+    return out
+
+
+def study_page(spec: StudySpec, results: Sequence[RunResult], rows: Sequence[Sequence[str]]) -> str:
+    """The study's HTML page (linked from the leaderboard site): settings, table, curves and paths figures."""
+    from leaderboard.site import html_page
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in TABLE_HEAD)
+    body_rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)
+    runs = "".join(f"<li>{html.escape(r.run)}: SPL {r.test.get('spl', 0):.3f}, success "
+                   f"{r.test.get('success', 0):.3f}</li>" for r in results)
+    body = [f"<h1>Study {html.escape(spec.name)}</h1>",
+            *(f"<p>{html.escape(line)}</p>" for line in describe(spec, results)),
+            f"<table><thead><tr>{head}</tr></thead><tbody>{body_rows}</tbody></table>",
+            '<h2>Training curves</h2><img src="curves.png" alt="training curves">',
+            '<h2>Test paths</h2><img src="paths.png" alt="test paths">',
+            f"<h2>Runs</h2><ul>{runs}</ul>"]
+    return html_page(f"study {spec.name} - astar-nav-bench", "\n".join(body))

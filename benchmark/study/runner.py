@@ -1,0 +1,153 @@
+"""Run a study's grid: shared inputs prepared once, then one ``benchmark run`` process per (curriculum, seed).
+
+Runs go out as child processes (``--jobs`` at a time), each logging to ``studies/NAME/logs/RUN.log``. A finished
+run (its ``metrics.json`` written) is reused; a started one is continued with ``--resume``. Children die with
+the study (Linux parent-death signal), so a killed study leaves runs that the next call resumes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from benchmark.presets import get_preset
+from benchmark.rundir import started
+
+from .spec import StudyError, StudySpec, study_dir
+
+POLL_S = 1.0
+_PR_SET_PDEATHSIG = 1
+
+
+@dataclass
+class RunCell:
+    """One (curriculum, seed) of the grid and what its run folder holds: ``done``, ``resume`` or ``new``."""
+
+    curriculum: str
+    seed: int
+    name: str
+    status: str
+
+
+def _settings(spec: StudySpec, curriculum: str, seed: int) -> dict[str, Any]:
+    return {"task": spec.task, "curriculum": curriculum, "scene": spec.scene, "seed": seed,
+            "preset": spec.preset, "budget": spec.budget}
+
+
+def classify(spec: StudySpec, root: Path, curriculum: str, seed: int) -> RunCell:
+    """Whether the cell's run is finished, to be resumed or to be started; a run of other settings is refused."""
+    name = spec.run_name(curriculum, seed)
+    run_dir = Path(root) / "runs" / name
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.is_file():
+        if run_dir.exists() and started(run_dir):
+            raise StudyError(f"run folder {run_dir} has checkpoints but no config.json: move it away")
+        if run_dir.is_dir():
+            shutil.rmtree(run_dir)  # claimed by a run killed before it wrote its config: nothing to keep
+        return RunCell(curriculum, seed, name, "new")
+    cfg = json.loads(cfg_path.read_text())
+    have = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "scene": cfg.get("scene"),
+            "seed": cfg.get("seed"), "preset": (cfg.get("preset") or {}).get("name"), "budget": cfg.get("budget")}
+    for key, want in _settings(spec, curriculum, seed).items():
+        if have[key] != want:
+            raise StudyError(f"run {name} exists with {key} {have[key]!r}, the study needs {want!r} "
+                             f"({cfg_path}): move the run away, or give the study other settings")
+    return RunCell(curriculum, seed, name, "done" if (run_dir / "metrics.json").is_file() else "resume")
+
+
+def run_argv(spec: StudySpec, cell: RunCell, root: Path) -> list[str]:
+    """The ``benchmark run`` command line of a cell (``--resume`` for a started run)."""
+    base = [sys.executable, "-m", "benchmark.cli", "run", "--data-root", str(root)]
+    if cell.status == "resume":
+        return [*base, "--resume", cell.name]
+    return [*base, "--task", spec.task, "--curriculum", cell.curriculum, "--seed", str(cell.seed),
+            "--scene", spec.scene, "--preset", spec.preset, "--budget", str(spec.budget), "--name", cell.name]
+
+
+def prepare_shared(spec: StudySpec, root: Path) -> None:
+    """Scene, episodes, VAE, latent cache, the benchmark's file and the baselines, once, before runs race."""
+    from benchmark.record import benchmark_for, record_baselines
+    from benchmark.run import prepare_inputs, training_cache
+
+    preset = get_preset(spec.preset)
+    cfg = {"task": spec.task, "curriculum": spec.curricula[0], "scene": spec.scene, "seed": spec.seeds[0],
+           "budget": spec.budget, "preset": preset, "obs": preset["obs"]}
+    inputs = prepare_inputs(cfg, root, announce=False)
+    if cfg["obs"] == "cached":
+        training_cache(cfg, inputs)
+    bench = benchmark_for(spec.task, spec.scene)
+    if bench is not None:
+        for line in record_baselines(bench, root, int(preset["test_episodes"]), int(preset["sensor"])):
+            tqdm.write(f"baseline {line}")
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def _log_tail(path: Path, lines: int = 6) -> str:
+    try:
+        text = path.read_text(errors="replace").replace("\r", "\n")
+    except OSError:
+        return ""
+    return "\n".join([ln for ln in text.splitlines() if ln.strip()][-lines:])
+
+
+def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
+                  on_done: Any = None, progress: bool = True) -> list[str]:
+    """Run ``cells`` (``jobs`` at a time); ``on_done(cell)`` after each success. Returns failure messages."""
+    logs = study_dir(root, spec.name) / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "TQDM_MININTERVAL": "30", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
+    queue, running, failures = list(cells), [], []
+    bar = tqdm(total=len(cells), desc=f"study {spec.name}", unit="run", disable=not progress)
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                cell = queue.pop(0)
+                log = open(logs / f"{cell.name}.log", "a", buffering=1)
+                log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}\n")
+                proc = subprocess.Popen(run_argv(spec, cell, root), stdout=log, stderr=subprocess.STDOUT,
+                                        env=env, preexec_fn=_die_with_parent)
+                running.append((cell, proc, log, time.time()))
+            bar.set_postfix_str("running " + ", ".join(f"{c.curriculum}/s{c.seed}" for c, *_ in running))
+            time.sleep(POLL_S)
+            for item in [r for r in running if r[1].poll() is not None]:
+                cell, proc, log, t0 = item
+                running.remove(item)
+                log.close()
+                minutes = (time.time() - t0) / 60
+                if proc.returncode == 0:
+                    tqdm.write(f"finished {cell.name} in {minutes:.1f} min")
+                    if on_done is not None:
+                        on_done(cell)
+                else:
+                    failures.append(f"{cell.name} failed (exit {proc.returncode} after {minutes:.1f} min; "
+                                    f"log {logs / (cell.name + '.log')}):\n{_log_tail(logs / (cell.name + '.log'))}")
+                    tqdm.write(failures[-1])
+                bar.update(1)
+    finally:
+        for _cell, proc, _log, _t0 in running:  # interrupted: stop the children, their runs resume next time
+            proc.terminate()
+        for _cell, proc, log, _t0 in running:
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            log.close()
+        bar.close()
+    return failures

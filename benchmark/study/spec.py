@@ -1,0 +1,136 @@
+"""A study's settings: which curricula, seeds, preset and budget; saved as ``studies/NAME/study.json``.
+
+A study is a grid of ordinary ``benchmark run`` runs, one per (curriculum, seed), named as ``benchmark run``
+names them, so a study reuses any finished run with the same settings (the main job's included). A study
+folder made with other settings is refused, naming the setting that differs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from benchmark.presets import get_preset
+from curricula import CURRICULUM_NAMES
+from scene_import.atomic import write_json
+from scene_import.errors import AstarNavError
+from scene_import.paths import check_name
+
+DEFAULT_CURRICULA = ("pointnav", "wp4", "swp10", "fwp")
+DEFAULT_SEEDS = 3
+BASELINE_CURRICULUM = "pointnav"  # every other curriculum is compared with it, episode by episode
+
+
+class StudyError(AstarNavError):
+    """Bad study settings, or settings that contradict the study folder's."""
+
+
+def parse_curricula(text: str) -> tuple[str, ...]:
+    """``pointnav,wp4,swp10``: known curriculum names, in order, each once."""
+    names = [t.strip().lower() for t in str(text).split(",") if t.strip()]
+    if not names:
+        raise StudyError(f"--curricula {text!r}: name at least one curriculum ({', '.join(CURRICULUM_NAMES)})")
+    unknown = [n for n in names if n not in CURRICULUM_NAMES]
+    if unknown:
+        raise StudyError(f"--curricula: unknown curriculum {unknown[0]!r}; curricula: {', '.join(CURRICULUM_NAMES)}")
+    if len(set(names)) != len(names):
+        raise StudyError(f"--curricula {text!r} names a curriculum twice")
+    return tuple(names)
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``3`` (seeds 0, 1, 2) or a list ``0,1,5`` of distinct integers >= 0."""
+    parts = [t.strip() for t in str(text).split(",") if t.strip()]
+    try:
+        values = [int(p) for p in parts]
+    except ValueError:
+        raise StudyError(f"--seeds {text!r}: seeds are integers, a count (3: seeds 0, 1, 2) or a list "
+                         "(0,1,2)") from None
+    if not values:
+        raise StudyError(f"--seeds {text!r}: give a count (3) or a list (0,1,2)")
+    if len(values) == 1 and "," not in str(text):
+        if values[0] < 1:
+            raise StudyError(f"--seeds {text!r}: a seed count must be >= 1")
+        return tuple(range(values[0]))
+    if any(v < 0 for v in values) or len(set(values)) != len(values):
+        raise StudyError(f"--seeds {text!r}: seeds must be distinct integers >= 0")
+    return tuple(values)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """Everything that decides a study's results (``--jobs`` does not: it only decides how fast)."""
+
+    name: str
+    curricula: tuple[str, ...]
+    seeds: tuple[int, ...]
+    preset: str
+    budget: int
+    task: str = "pointnav"
+    scene: str = "quantico-0"
+
+    def __post_init__(self) -> None:
+        check_name(self.name, "study name")
+
+    def run_name(self, curriculum: str, seed: int) -> str:
+        """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's."""
+        name = f"{self.task}-{curriculum}-{self.scene}-{self.preset}-s{seed}"
+        return name if self.budget == get_preset(self.preset)["budget"] else f"{name}-b{self.budget}"
+
+    def cells(self) -> list[tuple[str, int]]:
+        """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once."""
+        return [(c, s) for s in self.seeds for c in self.curricula]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> StudySpec:
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known})
+
+
+def study_dir(root: Path, name: str) -> Path:
+    return Path(root) / "studies" / check_name(name, "study name")
+
+
+def resolve_spec(name: str, root: Path, curricula: str | None = None, seeds: str | None = None,
+                 preset: str | None = None, budget: int | None = None) -> StudySpec:
+    """The study's settings: those given, the rest from its ``study.json`` (or the defaults for a new study).
+
+    A given setting that differs from the saved one is refused, named, before anything runs or is written.
+    """
+    saved_path = study_dir(root, name) / "study.json"
+    saved = StudySpec.from_dict(json.loads(saved_path.read_text())) if saved_path.is_file() else None
+    given: dict[str, Any] = {}
+    if curricula is not None:
+        given["curricula"] = parse_curricula(curricula)
+    if seeds is not None:
+        given["seeds"] = parse_seeds(seeds)
+    if preset is not None:
+        get_preset(preset)
+        given["preset"] = preset
+    if budget is not None:
+        given["budget"] = int(budget)
+    if saved is None:
+        p = given.get("preset", "cpu")
+        return StudySpec(name, given.get("curricula", DEFAULT_CURRICULA),
+                         given.get("seeds", tuple(range(DEFAULT_SEEDS))), p,
+                         given.get("budget", get_preset(p)["budget"]))
+    if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
+        given["budget"] = get_preset(given["preset"])["budget"]
+    for key, value in given.items():
+        old = getattr(saved, key)
+        if value != old:
+            show = lambda v: ",".join(map(str, v)) if isinstance(v, tuple) else v  # noqa: E731
+            raise StudyError(f"study {name!r} was made with --{key} {show(old)}, not {show(value)} "
+                             f"({saved_path}): drop --{key} to continue it, or start a new study name")
+    return saved
+
+
+def save_spec(spec: StudySpec, root: Path) -> Path:
+    path = study_dir(root, spec.name) / "study.json"
+    write_json(path, spec.to_dict())
+    return path

@@ -1,0 +1,75 @@
+"""``benchmark study``: the paper's comparison of curricula, as a grid of ordinary runs and a report on them."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from .figures import PATH_AGENTS, plot_curves, plot_paths
+from .report import collect, write_reports
+from .runner import RunCell, classify, execute_cells, prepare_shared
+from .spec import StudyError, StudySpec, save_spec, study_dir
+
+
+def path_agents(spec: StudySpec, root: Path) -> dict[str, dict[str, Any]]:
+    """Test paths and per-episode SPL of the first seed's PointNav, SWP-10 and FWP runs, from the leaderboard."""
+    from benchmark.record import benchmark_for
+    from leaderboard import Store
+
+    bench = benchmark_for(spec.task, spec.scene)
+    if bench is None or not (Path(root) / "leaderboard.sqlite").is_file():
+        return {}
+    out = {}
+    with Store.open(root) as store:
+        subs = {s["name"]: s for s in store.submissions(bench)}
+        for cur in [c for c in PATH_AGENTS if c in spec.curricula]:
+            sub = subs.get(spec.run_name(cur, spec.seeds[0]))
+            if sub is None:
+                continue
+            trajs = [t for t in store.trajectories(sub["id"]) if t.get("xy")]
+            spl = [float(e["spl"]) for e in store.episodes(sub["id"])]
+            out[cur] = {"trajectories": trajs, "spl": spl}
+    return out
+
+
+def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
+    """Reports and figures from the runs finished so far (called after every run, and at the end)."""
+    from scene_import.bundle import SceneBundle
+
+    results = collect(spec, root)
+    out = write_reports(spec, root, results)
+    folder = study_dir(root, spec.name)
+    out["curves"] = plot_curves(results, folder / "curves.png", f"study {spec.name}")
+    navmap = SceneBundle.load(spec.scene, root).navmap if results else None
+    out["paths"] = plot_paths(navmap, path_agents(spec, root), folder / "paths.png")
+    return out
+
+
+def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True) -> dict[str, Any]:
+    """Run every unfinished (curriculum, seed), then write the study's files; returns paths and counts.
+
+    Every cell is checked before anything starts (a run folder of other settings is refused); finished runs are
+    reused, started ones resumed. Failed runs are reported together at the end, after the others finished.
+    """
+    if jobs < 1:
+        raise StudyError(f"--jobs {jobs}: must be >= 1")
+    cells = [classify(spec, root, c, s) for c, s in spec.cells()]
+    save_spec(spec, root)
+    todo: list[RunCell] = [c for c in cells if c.status != "done"]
+    t0 = time.time()
+    tqdm.write(f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
+               f"{sum(c.status == 'resume' for c in todo)} to resume, {sum(c.status == 'new' for c in todo)} "
+               f"to start ({jobs} at a time)")
+    failures: list[str] = []
+    if todo:
+        prepare_shared(spec, root)
+        failures = execute_cells(spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root),
+                                 progress=progress)
+    out = write_all(spec, root)
+    if failures:
+        raise StudyError(f"{len(failures)} of {len(todo)} runs failed (the others are kept; run the study "
+                         "again to retry):\n" + "\n".join(failures))
+    return {"files": out, "runs": len(cells), "ran": len(todo), "seconds": time.time() - t0}

@@ -1,0 +1,189 @@
+"""``benchmark study``: settings, statistics, and a tiny real study (smoke preset) killed and resumed once."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmark.cli import main as cli_main
+from benchmark.study import StudyError, parse_curricula, parse_seeds, resolve_spec
+from benchmark.study.spec import save_spec
+from benchmark.study.stats import episodes_to_success, paired_difference, t_interval
+from curricula import make_curriculum, waypoints_at_test
+from scene_import.navmap import NavMap
+
+
+def test_curricula_and_seeds_are_checked_with_the_valid_values_named():
+    assert parse_curricula("PointNav, swp10") == ("pointnav", "swp10")
+    with pytest.raises(StudyError, match="unknown curriculum 'swp99'.*curricula: pointnav"):
+        parse_curricula("pointnav,swp99")
+    with pytest.raises(StudyError, match="twice"):
+        parse_curricula("fwp,fwp")
+    assert parse_seeds("3") == (0, 1, 2) and parse_seeds("0,4") == (0, 4) and parse_seeds("5,") == (5,)
+    for bad in ("a,b", "1.5", "0", "-1,2", "1,1", ""):
+        with pytest.raises(StudyError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_cli_refuses_bad_jobs_and_bad_lists_before_anything_is_written(tmp_path, capsys):
+    root = ["--data-root", str(tmp_path)]
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["study", "s", "--jobs", "0", *root])
+    assert exc.value.code == 2 and "--jobs" in capsys.readouterr().err
+    assert cli_main(["study", "s", "--curricula", "pointnav,nope", *root]) == 2
+    assert "unknown curriculum 'nope'" in capsys.readouterr().err
+    assert cli_main(["study", "s", "--seeds", "x", *root]) == 2
+    assert "seeds are integers" in capsys.readouterr().err
+    assert not (tmp_path / "studies").exists()
+
+
+def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path):
+    spec = resolve_spec("s1", tmp_path, "pointnav,fwp", "2", "smoke")
+    save_spec(spec, tmp_path)
+    assert resolve_spec("s1", tmp_path) == spec  # no flags: continue with the saved settings
+    assert resolve_spec("s1", tmp_path, seeds="0,1") == spec  # the same seeds, spelled as a list
+    with pytest.raises(StudyError, match="--seeds 0,1, not 0,1,2"):
+        resolve_spec("s1", tmp_path, seeds="3")
+    with pytest.raises(StudyError, match="--curricula pointnav,fwp, not pointnav"):
+        resolve_spec("s1", tmp_path, curricula="pointnav")
+    with pytest.raises(StudyError, match="--budget"):
+        resolve_spec("s1", tmp_path, budget=999)
+    with pytest.raises(StudyError, match="--preset"):
+        resolve_spec("s1", tmp_path, preset="cpu")
+    assert spec.run_name("fwp", 1) == "pointnav-fwp-quantico-0-smoke-s1"  # benchmark run's own default name
+    assert resolve_spec("s2", tmp_path, preset="smoke", budget=999).run_name("fwp", 0).endswith("-s0-b999")
+
+
+def test_t_interval_and_paired_difference_on_known_values():
+    ci = t_interval([0.5, 0.7, 0.9])
+    assert ci.mean == pytest.approx(0.7) and ci.half == pytest.approx(4.302653 * 0.2 / math.sqrt(3), rel=1e-5)
+    assert math.isnan(t_interval([0.4]).half) and t_interval([]).n == 0
+    rng = np.random.default_rng(0)
+    ref = rng.uniform(0, 1, 300)
+    better = paired_difference(ref + 0.1 + rng.normal(0, 0.05, 300), ref)
+    assert better.low > 0.08 and better.high < 0.12 and better.p_value < 1e-6 and better.verdict() == "beats PointNav"
+    same = paired_difference(ref, ref)
+    assert same.mean == 0 and same.p_value == 1.0 and same.verdict().startswith("not distinguishable")
+    with pytest.raises(ValueError):
+        paired_difference([1.0, 2.0], [1.0])
+
+
+def test_sample_efficiency_counts_final_goal_episodes_only():
+    episode = np.arange(1, 1001)
+    stage = np.where(episode <= 400, 0, 1)  # waypoints first, the final goal alone from episode 401
+    success = np.where(episode <= 400, 1.0, (episode > 700).astype(float))  # fails until 700, then succeeds
+    # the running rate over the last 200 final-goal episodes reaches 0.8 once 160 of them succeeded: episode 860
+    assert episodes_to_success(episode, success, stage, final_stage=1) == 860
+    assert episodes_to_success(episode, success, stage, final_stage=None) is None  # WP-N: never the goal alone
+    assert episodes_to_success(episode, np.zeros(1000), stage, final_stage=1) is None
+
+
+def test_curricula_name_their_final_stage_and_waypoints_at_test():
+    free = np.ones((40, 40), dtype=bool)
+    navmap = NavMap(free=free, origin=(0.0, 0.0), resolution=0.1, floor_z=0.0, obstacles=~free)
+    assert make_curriculum("pointnav", navmap).final_stage() == 0
+    assert make_curriculum("wp4", navmap).final_stage() is None
+    assert make_curriculum("swp10", navmap).final_stage() == 6
+    assert make_curriculum("fwp", navmap).final_stage() == 1
+    assert make_curriculum("adaptive", navmap).final_stage() == 6
+    assert [waypoints_at_test(c) for c in ("pointnav", "wp4", "swp10", "fwp", "wp10")] == [0, 4, 0, 0, 10]
+
+
+def _study_argv(root: Path) -> list[str]:
+    return ["study", "tiny", "--curricula", "pointnav,wp2", "--seeds", "2", "--preset", "smoke",
+            "--data-root", str(root)]
+
+
+def _wait_for(cond, timeout_s: float, what: str, proc: subprocess.Popen | None = None) -> None:
+    t0 = time.time()
+    while not cond():
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"the study exited (code {proc.returncode}) before {what}")
+        if time.time() - t0 > timeout_s:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.5)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    status = Path(f"/proc/{pid}/stat").read_text().split()[2] if Path(f"/proc/{pid}/stat").exists() else "X"
+    return status not in ("Z", "X")
+
+
+def _child_pids(root: Path) -> list[int]:
+    """Processes whose command line names this study's data root (the study's runs)."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and str(root) in (proc / "cmdline").read_bytes().decode(errors="replace"):
+                pids.append(int(proc.name))
+        except OSError:
+            continue
+    return pids
+
+
+@pytest.mark.slow
+def test_tiny_study_killed_and_resumed_matches_its_runs(tmp_path, capsys):
+    """A real study (smoke preset, PointNav and WP-2 x 2 seeds, rendered evaluation) killed in its second run."""
+    root = tmp_path / "data"
+    runs = root / "runs"
+    names = [f"pointnav-{c}-quantico-0-smoke-s{s}" for s in (0, 1) for c in ("pointnav", "wp2")]  # run order
+    proc = subprocess.Popen([sys.executable, "-m", "benchmark.cli", *_study_argv(root)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=Path(__file__).parents[1])
+    try:
+        _wait_for(lambda: (runs / names[0] / "metrics.json").is_file(), 600, "the first run to finish", proc)
+        _wait_for(lambda: (runs / names[1] / "config.json").is_file(), 300, "the second run to start", proc)
+        first = (runs / names[0] / "metrics.json").stat().st_mtime_ns
+        children = [p for p in _child_pids(root) if p != proc.pid]
+        assert children, "the study's run is a child process"
+        proc.send_signal(signal.SIGKILL)  # no clean-up at all: the runs must still stop, and resume later
+        proc.wait(30)
+        _wait_for(lambda: not any(_alive(p) for p in children), 60, "the killed study's runs to stop")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not (runs / names[1] / "metrics.json").exists()
+
+    assert cli_main(_study_argv(root)) == 0
+    out = capsys.readouterr().out
+    assert (runs / names[0] / "metrics.json").stat().st_mtime_ns == first  # reused, not run again
+    folder = root / "studies" / "tiny"
+    for f in ("results.csv", "table.md", "curves.png", "paths.png", "index.html"):
+        assert (folder / f).is_file() and (folder / f).stat().st_size > 0, f
+    metrics = {n: json.loads((runs / n / "metrics.json").read_text()) for n in names}
+    with open(folder / "results.csv") as fh:
+        rows = {r["run"]: r for r in csv.DictReader(fh)}
+    assert set(rows) == set(names)
+    for n in names:
+        assert float(rows[n]["spl"]) == pytest.approx(metrics[n]["test"]["spl"], abs=1e-4)
+        assert float(rows[n]["success"]) == pytest.approx(metrics[n]["test"]["success"], abs=1e-4)
+        assert int(rows[n]["train_steps"]) == metrics[n]["train"]["steps"]
+        assert (runs / n / "history.csv").is_file()
+    table = (folder / "table.md").read_text()
+    for cur in ("pointnav", "wp2"):
+        spl = [metrics[n]["test"]["spl"] for n in names if f"-{cur}-" in n]
+        line = next(ln for ln in table.splitlines() if ln.startswith(f"| {cur} |"))
+        assert f"{np.mean(spl):.3f} ± {t_interval(spl).half:.3f}" in line, line
+    assert "| wp2 | 2 A* waypoints |" in table and "p = " in table  # WP-N tested with its waypoints; paired test
+    assert [metrics[n]["test_waypoints"] for n in names] == [0, 2, 0, 2]
+    from leaderboard import Store
+
+    with Store.open(root) as store:
+        waypoints = {s["name"]: s["manifest"]["eval_waypoints"] for s in store.submissions()}
+    assert [waypoints[n] for n in names] == [0, 2, 0, 2]  # the board ranks WP-N entries apart
+    assert "tiny" in out and str(folder / "curves.png") in out
+    assert cli_main([*_study_argv(root)[:2], "--seeds", "3", "--data-root", str(root)]) == 2  # other settings
+    assert "--seeds 0,1, not 0,1,2" in capsys.readouterr().err
