@@ -24,9 +24,12 @@ def code_version() -> str:
 
 
 def benchmark_for(task: str, scene: str) -> str | None:
-    """The leaderboard benchmark a run of ``task`` on ``scene`` counts for (None for custom scenes)."""
+    """The leaderboard benchmark a run of ``task`` on ``scene`` counts for: the task's own, else the built-in one
+    on that scene (SWP-10 trained from scratch on pleasant-0 is tested where TL-SWP is); None for custom scenes."""
     name = TASK_BENCHMARKS.get(task)
-    return name if name and get_benchmark(name).scene == scene else None
+    if name and get_benchmark(name).scene == scene:
+        return name
+    return next((b for b in TASK_BENCHMARKS.values() if get_benchmark(b).scene == scene), None)
 
 
 def test_episodes_path(task: str, scene: str, root: Path) -> Path | None:

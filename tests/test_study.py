@@ -60,8 +60,15 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
         resolve_spec("s1", tmp_path, budget=999)
     with pytest.raises(StudyError, match="--preset"):
         resolve_spec("s1", tmp_path, preset="cpu")
-    assert spec.run_name("fwp", 1) == "pointnav-fwp-quantico-0-smoke-s1"  # benchmark run's own default name
-    assert resolve_spec("s2", tmp_path, preset="smoke", budget=999).run_name("fwp", 0).endswith("-s0-b999")
+    fwp1 = next(c for c in spec.cells() if c.label == "fwp" and c.seed == 1)
+    assert spec.run_name(fwp1) == "pointnav-fwp-quantico-0-smoke-s1"  # benchmark run's own default name
+    other = resolve_spec("s2", tmp_path, preset="smoke", budget=999)
+    assert other.run_name(other.cells()[0]) == "pointnav-pointnav-quantico-0-smoke-s0-b999"
+    with pytest.raises(StudyError, match="--transfer fine-tunes the best swp10 run"):
+        resolve_spec("s1", tmp_path, transfer=True)
+    tl = resolve_spec("s3", tmp_path, "pointnav,swp10", "2", "smoke", transfer=True)
+    assert [(c.label, c.task, c.scene, c.init_from) for c in tl.transfer_cells()] == [
+        ("tl-swp10", "pointnav_tl", "pleasant-0", "swp10"), ("scratch-swp10", "pointnav", "pleasant-0", None)]
 
 
 def test_t_interval_and_paired_difference_on_known_values():

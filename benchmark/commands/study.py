@@ -26,6 +26,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                    help="env steps per run (default: the preset's)")
     p.add_argument("--jobs", type=positive_int, default=1, metavar="N",
                    help="runs trained at once, each its own process (default 1; each cached run uses one core)")
+    p.add_argument("--transfer", action="store_const", const=True, default=None,
+                   help="also TL-SWP: fine-tune the best swp10 run on pleasant-0, against swp10 from scratch there "
+                        "at the same budget (both tested on pointnav-tl-pleasant-v1)")
     p.add_argument("--report", action="store_true", help="only rewrite the table and figures from finished runs")
     p.set_defaults(func=handle)
 
@@ -35,7 +38,7 @@ def handle(args: argparse.Namespace) -> int:
     from scene_import.paths import data_root
 
     root = data_root(args.data_root)
-    spec = resolve_spec(args.name, root, args.curricula, args.seeds, args.preset, args.budget)
+    spec = resolve_spec(args.name, root, args.curricula, args.seeds, args.preset, args.budget, args.transfer)
     if args.report:
         files = write_all(spec, root)
     else:

@@ -22,12 +22,12 @@ from curricula import make_curriculum, waypoints_at_test
 from scene_import.atomic import atomic_file
 from scene_import.bundle import SceneBundle
 
-from .spec import BASELINE_CURRICULUM, StudySpec, study_dir
+from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, TRANSFER_SCENE, Cell, StudySpec, study_dir
 from .stats import EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
 
 # The paper's 500-episode test results (SPL, success); WP-N row: its range over N, tested with waypoints.
 PAPER = {"pointnav": ("0.73", "0.852"), "swp10": ("0.91", "0.96"), "fwp": ("0.77", "0.90"),
-         "wp": ("0.85-0.92", ">= 0.98")}
+         "wp": ("0.85-0.92", ">= 0.98"), "tl-swp10": ("0.87", "0.95")}
 METRICS = ("spl", "success", "softspl")
 CSV_FIELDS = ("curriculum", "seed", "run", "preset", "budget", "test_waypoints", "spl", "success", "softspl",
               "test_episodes", "train_steps", "train_episodes", "episodes_to_0.8", "wall_min")
@@ -35,7 +35,7 @@ CSV_FIELDS = ("curriculum", "seed", "run", "preset", "budget", "test_waypoints",
 
 @dataclass
 class RunResult:
-    """One finished run of the grid, read from its folder."""
+    """One finished run of the study, read from its folder; ``curriculum`` is its table row (the cell's label)."""
 
     curriculum: str
     seed: int
@@ -44,6 +44,7 @@ class RunResult:
     metrics: dict[str, Any]
     history: dict[str, list[float]] = field(default_factory=dict)
     episodes_to: int | None = None
+    cell: Cell | None = None
 
     @property
     def test(self) -> dict[str, float]:
@@ -62,24 +63,31 @@ class RunResult:
 
 
 def collect(spec: StudySpec, root: Path) -> list[RunResult]:
-    """The grid's finished runs (``metrics.json`` written), in grid order, with their sample efficiency."""
-    navmap = None
+    """The study's finished runs (``metrics.json`` written), grid then transfer, with their sample efficiency."""
+    navmaps: dict[str, Any] = {}
     out = []
-    for curriculum, seed in spec.cells():
-        name = spec.run_name(curriculum, seed)
+    for cell in [*spec.cells(), *spec.transfer_cells()]:
+        name = spec.run_name(cell)
         run_dir = Path(root) / "runs" / name
         if not (run_dir / "metrics.json").is_file():
             continue
-        res = RunResult(curriculum, seed, name, run_dir, json.loads((run_dir / "metrics.json").read_text()))
+        res = RunResult(cell.label, cell.seed, name, run_dir, json.loads((run_dir / "metrics.json").read_text()),
+                        cell=cell)
         if (run_dir / "history.csv").is_file():
-            if navmap is None:
-                navmap = SceneBundle.load(spec.scene, root).navmap
+            if cell.scene not in navmaps:
+                navmaps[cell.scene] = SceneBundle.load(cell.scene, root).navmap
             res.history = read_history(run_dir / "history.csv")
-            final = make_curriculum(curriculum, navmap).final_stage()
+            final = make_curriculum(cell.curriculum, navmaps[cell.scene]).final_stage()
             res.episodes_to = episodes_to_success(res.history["episode"], res.history["success"],
                                                   res.history["stage"], final)
         out.append(res)
     return out
+
+
+def best_run(results: list[RunResult], label: str) -> RunResult | None:
+    """The finished run of row ``label`` with the highest test SPL (the transfer's starting point)."""
+    runs = [r for r in results if r.curriculum == label]
+    return max(runs, key=lambda r: r.test.get("spl", 0.0)) if runs else None
 
 
 def paper_numbers(curriculum: str) -> tuple[str, str]:
@@ -121,20 +129,26 @@ TABLE_HEAD = ("curriculum", "tested with", "seeds", "SPL", "success", "SoftSPL",
               "paper SPL", "paper success")
 
 
-def table_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
-    """One row per curriculum: mean ± 95% CI (t, across seeds), sample efficiency, paired test, the paper's."""
-    by, paired = _by_curriculum(results), comparisons(results)
+def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = False) -> list[list[str]]:
+    """One row per curriculum: mean ± 95% CI (t, across seeds), sample efficiency, paired test, the paper's.
+
+    ``transfer``: the transfer rows instead (TL-SWP and SWP-10 from scratch on the other home; no paired test).
+    """
+    grid = [r for r in results if r.cell is None or r.cell.scene == spec.scene]
+    by, paired = _by_curriculum(results), comparisons(grid)
     rows = []
-    for cur in spec.curricula:
+    labels = [c.label for c in spec.transfer_cells()] if transfer else list(spec.curricula)
+    n_seeds = 1 if transfer else len(spec.seeds)
+    for cur in labels:
         runs = by.get(cur, [])
         est = {k: t_interval([r.test.get(k) for r in runs]) for k in METRICS}
         reached = [r.episodes_to for r in runs if r.episodes_to is not None]
         eff = "-" if not runs else f"{_int_ci(t_interval(reached))} ({len(reached)}/{len(runs)} reached)"
         wp = waypoints_at_test(cur)
         p = paired.get(cur)
-        rows.append([cur, f"{wp} A* waypoints" if wp else "final goal", f"{len(runs)}/{len(spec.seeds)}",
+        rows.append([cur, f"{wp} A* waypoints" if wp else "final goal", f"{len(runs)}/{n_seeds}",
                      *(str(est[k]) for k in METRICS), eff,
-                     "reference" if cur == BASELINE_CURRICULUM else (str(p) if p else "-"),
+                     "reference" if cur == BASELINE_CURRICULUM and not transfer else (str(p) if p else "-"),
                      "-" if p is None else p.verdict(), *paper_numbers(cur)])
     return rows
 
@@ -157,7 +171,8 @@ def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
     return [f"Study `{spec.name}`: task {spec.task} on {spec.scene}, preset {spec.preset}, "
             f"budget {spec.budget:,} env steps per run, curricula {', '.join(spec.curricula)}, "
             f"seeds {', '.join(map(str, spec.seeds))}.",
-            f"Finished runs: {len(results)} of {len(spec.cells())} ({wall:.1f} h of run time in all).",
+            f"Finished runs: {len(results)} of {len(spec.cells()) + len(spec.transfer_cells())} "
+            f"({wall:.1f} h of run time in all).",
             "Test: the benchmark's held-out episodes, rendered, greedy; mean ± 95% t interval across seeds. "
             "WP-N agents are tested with their N A* waypoints, as in the paper; all others with the final goal "
             "alone. Paired: per-episode SPL (mean over seeds) minus PointNav's on the same episodes, mean "
@@ -173,7 +188,12 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
     writer.writerow(CSV_FIELDS)
     writer.writerows(r.csv_row(spec) for r in results)
     rows = table_rows(spec, results)
-    md = "\n\n".join(["\n".join(describe(spec, results)), markdown_table(TABLE_HEAD, rows)]) + "\n"
+    parts = ["\n".join(describe(spec, results)), markdown_table(TABLE_HEAD, rows)]
+    if spec.transfer:
+        parts += [f"Transfer to {TRANSFER_SCENE} (its benchmark's held-out episodes): TL-SWP fine-tunes the best "
+                  f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
+                  "policy, at the same budget.", markdown_table(TABLE_HEAD, table_rows(spec, results, transfer=True))]
+    md = "\n\n".join(parts) + "\n"
     out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
     for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, rows))):
         with atomic_file(out[key], "w") as fh:

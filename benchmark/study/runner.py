@@ -24,7 +24,7 @@ from tqdm import tqdm
 from benchmark.presets import get_preset
 from benchmark.rundir import started
 
-from .spec import StudyError, StudySpec, study_dir
+from .spec import Cell, StudyError, StudySpec, study_dir
 
 POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
@@ -32,22 +32,21 @@ _PR_SET_PDEATHSIG = 1
 
 @dataclass
 class RunCell:
-    """One (curriculum, seed) of the grid and what its run folder holds: ``done``, ``resume`` or ``new``."""
+    """A study cell and what its run folder holds: ``done``, ``resume`` or ``new`` (``init``: a run to start from)."""
 
-    curriculum: str
-    seed: int
+    cell: Cell
     name: str
     status: str
+    init: str | None = None
+
+    @property
+    def label(self) -> str:
+        return f"{self.cell.label}/s{self.cell.seed}"
 
 
-def _settings(spec: StudySpec, curriculum: str, seed: int) -> dict[str, Any]:
-    return {"task": spec.task, "curriculum": curriculum, "scene": spec.scene, "seed": seed,
-            "preset": spec.preset, "budget": spec.budget}
-
-
-def classify(spec: StudySpec, root: Path, curriculum: str, seed: int) -> RunCell:
+def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -> RunCell:
     """Whether the cell's run is finished, to be resumed or to be started; a run of other settings is refused."""
-    name = spec.run_name(curriculum, seed)
+    name = spec.run_name(cell)
     run_dir = Path(root) / "runs" / name
     cfg_path = run_dir / "config.json"
     if not cfg_path.is_file():
@@ -55,38 +54,43 @@ def classify(spec: StudySpec, root: Path, curriculum: str, seed: int) -> RunCell
             raise StudyError(f"run folder {run_dir} has checkpoints but no config.json: move it away")
         if run_dir.is_dir():
             shutil.rmtree(run_dir)  # claimed by a run killed before it wrote its config: nothing to keep
-        return RunCell(curriculum, seed, name, "new")
+        return RunCell(cell, name, "new", init)
     cfg = json.loads(cfg_path.read_text())
+    want = {"task": cell.task, "curriculum": cell.curriculum, "scene": cell.scene, "seed": cell.seed,
+            "preset": spec.preset, "budget": spec.budget}
     have = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "scene": cfg.get("scene"),
             "seed": cfg.get("seed"), "preset": (cfg.get("preset") or {}).get("name"), "budget": cfg.get("budget")}
-    for key, want in _settings(spec, curriculum, seed).items():
-        if have[key] != want:
-            raise StudyError(f"run {name} exists with {key} {have[key]!r}, the study needs {want!r} "
+    for key, value in want.items():
+        if have[key] != value:
+            raise StudyError(f"run {name} exists with {key} {have[key]!r}, the study needs {value!r} "
                              f"({cfg_path}): move the run away, or give the study other settings")
-    return RunCell(curriculum, seed, name, "done" if (run_dir / "metrics.json").is_file() else "resume")
+    return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
 
 
-def run_argv(spec: StudySpec, cell: RunCell, root: Path) -> list[str]:
+def run_argv(spec: StudySpec, rc: RunCell, root: Path) -> list[str]:
     """The ``benchmark run`` command line of a cell (``--resume`` for a started run)."""
     base = [sys.executable, "-m", "benchmark.cli", "run", "--data-root", str(root)]
-    if cell.status == "resume":
-        return [*base, "--resume", cell.name]
-    return [*base, "--task", spec.task, "--curriculum", cell.curriculum, "--seed", str(cell.seed),
-            "--scene", spec.scene, "--preset", spec.preset, "--budget", str(spec.budget), "--name", cell.name]
+    if rc.status == "resume":
+        return [*base, "--resume", rc.name]
+    c = rc.cell
+    argv = [*base, "--task", c.task, "--curriculum", c.curriculum, "--seed", str(c.seed), "--scene", c.scene,
+            "--preset", spec.preset, "--budget", str(spec.budget), "--name", rc.name]
+    return argv + (["--init", rc.init] if rc.init else [])
 
 
-def prepare_shared(spec: StudySpec, root: Path) -> None:
-    """Scene, episodes, VAE, latent cache, the benchmark's file and the baselines, once, before runs race."""
+def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
+    """Scene, episodes, VAE, latent cache, the benchmark's file and the baselines of ``cell``'s scene, once,
+    before runs on it race to build them."""
     from benchmark.record import benchmark_for, record_baselines
     from benchmark.run import prepare_inputs, training_cache
 
     preset = get_preset(spec.preset)
-    cfg = {"task": spec.task, "curriculum": spec.curricula[0], "scene": spec.scene, "seed": spec.seeds[0],
+    cfg = {"task": cell.task, "curriculum": cell.curriculum, "scene": cell.scene, "seed": cell.seed,
            "budget": spec.budget, "preset": preset, "obs": preset["obs"]}
     inputs = prepare_inputs(cfg, root, announce=False)
     if cfg["obs"] == "cached":
         training_cache(cfg, inputs)
-    bench = benchmark_for(spec.task, spec.scene)
+    bench = benchmark_for(cell.task, cell.scene)
     if bench is not None:
         for line in record_baselines(bench, root, int(preset["test_episodes"]), int(preset["sensor"])):
             tqdm.write(f"baseline {line}")
@@ -124,7 +128,7 @@ def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
                 proc = subprocess.Popen(run_argv(spec, cell, root), stdout=log, stderr=subprocess.STDOUT,
                                         env=env, preexec_fn=_die_with_parent)
                 running.append((cell, proc, log, time.time()))
-            bar.set_postfix_str("running " + ", ".join(f"{c.curriculum}/s{c.seed}" for c, *_ in running))
+            bar.set_postfix_str("running " + ", ".join(c.label for c, *_ in running))
             time.sleep(POLL_S)
             for item in [r for r in running if r[1].poll() is not None]:
                 cell, proc, log, t0 = item

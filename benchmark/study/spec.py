@@ -8,7 +8,7 @@ folder made with other settings is refused, naming the setting that differs.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ from scene_import.errors import AstarNavError
 from scene_import.paths import check_name
 
 DEFAULT_CURRICULA = ("pointnav", "wp4", "swp10", "fwp")
+TRANSFER_SCENE, TRANSFER_CURRICULUM = "pleasant-0", "swp10"  # the paper's TL-SWP: Quantico -> Pleasant
 DEFAULT_SEEDS = 3
 BASELINE_CURRICULUM = "pointnav"  # every other curriculum is compared with it, episode by episode
 
@@ -60,6 +61,18 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 @dataclass(frozen=True)
+class Cell:
+    """One run of a study, as ``benchmark run`` is asked for it; ``label`` is its row in the tables."""
+
+    label: str
+    task: str
+    curriculum: str
+    scene: str
+    seed: int
+    init_from: str | None = None  # a grid row: this run fine-tunes that row's best run (by test SPL)
+
+
+@dataclass(frozen=True)
 class StudySpec:
     """Everything that decides a study's results (``--jobs`` does not: it only decides how fast)."""
 
@@ -70,18 +83,29 @@ class StudySpec:
     budget: int
     task: str = "pointnav"
     scene: str = "quantico-0"
+    transfer: bool = False
 
     def __post_init__(self) -> None:
         check_name(self.name, "study name")
 
-    def run_name(self, curriculum: str, seed: int) -> str:
+    def run_name(self, cell: Cell) -> str:
         """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's."""
-        name = f"{self.task}-{curriculum}-{self.scene}-{self.preset}-s{seed}"
+        name = f"{cell.task}-{cell.curriculum}-{cell.scene}-{self.preset}-s{cell.seed}"
         return name if self.budget == get_preset(self.preset)["budget"] else f"{name}-b{self.budget}"
 
-    def cells(self) -> list[tuple[str, int]]:
+    def cells(self) -> list[Cell]:
         """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once."""
-        return [(c, s) for s in self.seeds for c in self.curricula]
+        return [Cell(c, self.task, c, self.scene, s) for s in self.seeds for c in self.curricula]
+
+    def transfer_cells(self) -> list[Cell]:
+        """``--transfer``: TL-SWP (fine-tune the best SWP-10 run on the other home) and SWP-10 from scratch there,
+        at the same budget, first seed; both tested on the transfer benchmark. Run after the grid."""
+        if not self.transfer:
+            return []
+        seed = self.seeds[0]
+        return [Cell(f"tl-{TRANSFER_CURRICULUM}", "pointnav_tl", TRANSFER_CURRICULUM, TRANSFER_SCENE, seed,
+                     init_from=TRANSFER_CURRICULUM),
+                Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, TRANSFER_SCENE, seed)]
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -97,7 +121,7 @@ def study_dir(root: Path, name: str) -> Path:
 
 
 def resolve_spec(name: str, root: Path, curricula: str | None = None, seeds: str | None = None,
-                 preset: str | None = None, budget: int | None = None) -> StudySpec:
+                 preset: str | None = None, budget: int | None = None, transfer: bool | None = None) -> StudySpec:
     """The study's settings: those given, the rest from its ``study.json`` (or the defaults for a new study).
 
     A given setting that differs from the saved one is refused, named, before anything runs or is written.
@@ -114,11 +138,21 @@ def resolve_spec(name: str, root: Path, curricula: str | None = None, seeds: str
         given["preset"] = preset
     if budget is not None:
         given["budget"] = int(budget)
+    if transfer:
+        given["transfer"] = True
     if saved is None:
         p = given.get("preset", "cpu")
-        return StudySpec(name, given.get("curricula", DEFAULT_CURRICULA),
+        spec = StudySpec(name, given.get("curricula", DEFAULT_CURRICULA),
                          given.get("seeds", tuple(range(DEFAULT_SEEDS))), p,
-                         given.get("budget", get_preset(p)["budget"]))
+                         given.get("budget", get_preset(p)["budget"]), transfer=bool(transfer))
+        if spec.transfer and TRANSFER_CURRICULUM not in spec.curricula:
+            raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run: add {TRANSFER_CURRICULUM} "
+                             "to --curricula")
+        return spec
+    if given.get("transfer") and not saved.transfer:  # adds two runs after the grid; changes none of it
+        if TRANSFER_CURRICULUM not in saved.curricula:
+            raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run, and study {name!r} has none")
+        saved = replace(saved, transfer=True)
     if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
         given["budget"] = get_preset(given["preset"])["budget"]
     for key, value in given.items():

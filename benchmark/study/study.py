@@ -9,7 +9,7 @@ from typing import Any
 from tqdm import tqdm
 
 from .figures import PATH_AGENTS, plot_curves, plot_paths
-from .report import collect, write_reports
+from .report import best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
 from .spec import StudyError, StudySpec, save_spec, study_dir
 
@@ -25,8 +25,8 @@ def path_agents(spec: StudySpec, root: Path) -> dict[str, dict[str, Any]]:
     out = {}
     with Store.open(root) as store:
         subs = {s["name"]: s for s in store.submissions(bench)}
-        for cur in [c for c in PATH_AGENTS if c in spec.curricula]:
-            sub = subs.get(spec.run_name(cur, spec.seeds[0]))
+        for cell in [c for c in spec.cells() if c.curriculum in PATH_AGENTS and c.seed == spec.seeds[0]]:
+            cur, sub = cell.curriculum, subs.get(spec.run_name(cell))
             if sub is None:
                 continue
             trajs = [t for t in store.trajectories(sub["id"]) if t.get("xy")]
@@ -49,27 +49,41 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
 
 
 def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True) -> dict[str, Any]:
-    """Run every unfinished (curriculum, seed), then write the study's files; returns paths and counts.
+    """Run every unfinished cell, then write the study's files; returns paths and counts.
 
-    Every cell is checked before anything starts (a run folder of other settings is refused); finished runs are
-    reused, started ones resumed. Failed runs are reported together at the end, after the others finished.
+    Every grid cell is checked before anything starts (a run folder of other settings is refused); finished runs
+    are reused, started ones resumed. ``--transfer`` cells run after the grid (TL-SWP starts from its best SWP-10
+    run). Failed runs are reported together at the end, after the others finished.
     """
     if jobs < 1:
         raise StudyError(f"--jobs {jobs}: must be >= 1")
-    cells = [classify(spec, root, c, s) for c, s in spec.cells()]
+    grid = [classify(spec, root, c) for c in spec.cells()]
     save_spec(spec, root)
-    todo: list[RunCell] = [c for c in cells if c.status != "done"]
     t0 = time.time()
+    failures = _run_phase(spec, root, grid, jobs, progress)
+    ran = [c for c in grid if c.status != "done"]
+    if spec.transfer and not failures:
+        cells = spec.transfer_cells()
+        best = best_run(collect(spec, root), cells[0].init_from)
+        phase = [classify(spec, root, c, init=best.run if best and c.init_from else None) for c in cells]
+        failures = _run_phase(spec, root, phase, jobs, progress)
+        ran += [c for c in phase if c.status != "done"]
+    out = write_all(spec, root)
+    if failures:
+        raise StudyError(f"{len(failures)} of {len(ran)} runs failed (the others are kept; run the study "
+                         "again to retry):\n" + "\n".join(failures))
+    return {"files": out, "runs": len(grid) + len(spec.transfer_cells()), "ran": len(ran),
+            "seconds": time.time() - t0}
+
+
+def _run_phase(spec: StudySpec, root: Path, cells: list[RunCell], jobs: int, progress: bool) -> list[str]:
+    """Prepare the shared inputs of the unfinished cells' scenes, then run them; returns failure messages."""
+    todo = [c for c in cells if c.status != "done"]
     tqdm.write(f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
                f"{sum(c.status == 'resume' for c in todo)} to resume, {sum(c.status == 'new' for c in todo)} "
                f"to start ({jobs} at a time)")
-    failures: list[str] = []
-    if todo:
-        prepare_shared(spec, root)
-        failures = execute_cells(spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root),
-                                 progress=progress)
-    out = write_all(spec, root)
-    if failures:
-        raise StudyError(f"{len(failures)} of {len(todo)} runs failed (the others are kept; run the study "
-                         "again to retry):\n" + "\n".join(failures))
-    return {"files": out, "runs": len(cells), "ran": len(todo), "seconds": time.time() - t0}
+    if not todo:
+        return []
+    for scene in dict.fromkeys(c.cell.scene for c in todo):
+        prepare_shared(spec, root, next(c.cell for c in todo if c.cell.scene == scene))
+    return execute_cells(spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root), progress=progress)
