@@ -1,4 +1,4 @@
-"""Factories of the built-in agent kinds: ``factory(env, manifest, ctx) -> agent``.
+"""Factories of the built-in agent kinds, registered by decorator: ``factory(env, manifest, ctx) -> agent``.
 
 ``ctx`` holds ``checkpoint`` (path or None, already checked to be weights-only), ``weights`` (its
 tensors), ``folder`` (the submission folder), ``device`` and ``data_root``. Bad submissions raise
@@ -11,8 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SubmissionRefused
+from .registry import register_agent_kind
 
 
+@register_agent_kind("random", visual=False)
 def random_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """Uniform random actions, seeded by the manifest's seed."""
     from agents.baselines import RandomAgent
@@ -20,6 +22,7 @@ def random_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any
     return RandomAgent(num_actions=env.num_actions, seed=int(manifest.get("seed", 0)))
 
 
+@register_agent_kind("oracle", visual=False, seeded=False)
 def oracle_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """Follows the A* path on the env's navmap (the upper bound)."""
     from agents.baselines import OracleAgent
@@ -54,6 +57,7 @@ def check_policy_checkpoint(weights: dict[str, Any], path: Path) -> None:
         raise SubmissionRefused(str(exc)) from exc
 
 
+@register_agent_kind("policy", needs_weights=True, check=check_policy_checkpoint)
 def policy_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """The greedy PPO-LSTM policy of a training run over its frozen twin-VAE encoder."""
     from agents.perception import TwinEncoder

@@ -1,11 +1,16 @@
-"""The fixed registry of agent kinds: a submission names a kind, never code.
+"""Agent kinds: a submission names a kind, never code.
 
-Each kind maps to the import path (``module:function``) of a factory
-``factory(env, manifest: dict, ctx: dict) -> agent`` (``ctx``: checkpoint, weights, folder, device,
-data_root; see ``leaderboard.adapters``) whose agent has ``act(obs) -> LongTensor (N,)`` and
-``reset(done_mask)``; ``obs`` also carries the agent pose ``positions`` (N, 2) and ``yaw`` (N,).
-The evaluation child process imports the factory the parent's registry names. Tests may register
-extra kinds from an importable module.
+A kind is registered with its factory ``factory(env, manifest: dict, ctx: dict) -> agent`` (``ctx``: checkpoint,
+weights, folder, device, data_root; see ``leaderboard.adapters``) whose agent has ``act(obs) -> LongTensor (N,)``
+and ``reset(done_mask)``; ``obs`` also carries the agent pose ``positions`` (N, 2) and ``yaw`` (N,). The
+evaluation child process imports the factory by the ``module:function`` path the parent's registry names, so a
+kind's module must be importable. Built-in kinds (random, oracle, policy) register in ``leaderboard.adapters``;
+a separate package adds its own with ``@register_agent_kind`` in a module named by an entry point of the
+``astar_nav_bench.agents`` group::
+
+    @register_agent_kind("greedy-field", visual=False)
+    def greedy_field(env, manifest, ctx):
+        return FieldAgent(env.navmap)
 """
 
 from __future__ import annotations
@@ -15,7 +20,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from scene_import.plugins import GROUPS, Registry
+
 from .errors import LeaderboardError
+
+BUILT_IN = ("random", "oracle", "policy")
 
 
 @dataclass(frozen=True)
@@ -28,36 +37,44 @@ class AgentKind:
     check: str | None = None  # "module:function" ``check(weights, path)``: refuses a checkpoint before any model
 
 
-_REGISTRY: dict[str, AgentKind] = {
-    "random": AgentKind("random", "leaderboard.adapters:random_agent", False, visual=False),
-    "oracle": AgentKind("oracle", "leaderboard.adapters:oracle_agent", False, visual=False, seeded=False),
-    "policy": AgentKind("policy", "leaderboard.adapters:policy_agent", True,
-                        check="leaderboard.adapters:check_policy_checkpoint"),
-}
+KINDS: Registry[AgentKind] = Registry("agent kind", GROUPS["agents"], LeaderboardError)
 
 
-def register_kind(name: str, factory: str, needs_weights: bool = False) -> None:
-    """Add an agent kind (for tests and extensions); ``factory`` is an importable ``module:function``."""
+def register_kind(name: str, factory: str, needs_weights: bool = False, visual: bool = True, seeded: bool = True,
+                  check: str | None = None) -> AgentKind:
+    """Add (or replace) an agent kind; ``factory`` is an importable ``module:function``."""
     if ":" not in factory:
         raise LeaderboardError(f"agent factory {factory!r} must be 'module:function'")
-    _REGISTRY[name] = AgentKind(name, factory, needs_weights)
+    return KINDS.add(name, AgentKind(name, factory, needs_weights, visual, seeded, check), replace=True)
+
+
+def register_agent_kind(name: str, needs_weights: bool = False, visual: bool = True, seeded: bool = True,
+                        check: Callable[..., Any] | None = None) -> Callable[[Callable], Callable]:
+    """Decorator: register the decorated factory as agent kind ``name`` (``visual=False``: played unrendered)."""
+    def deco(factory: Callable) -> Callable:
+        register_kind(name, _path(factory), needs_weights, visual, seeded, None if check is None else _path(check))
+        return factory
+    return deco
+
+
+def _path(fn: Callable) -> str:
+    if "<" in fn.__qualname__:
+        raise LeaderboardError(f"agent factory {fn.__qualname__} must be a module-level function")
+    return f"{fn.__module__}:{fn.__qualname__}"
 
 
 def unregister_kind(name: str) -> None:
-    if name in ("random", "oracle", "policy"):
+    if name in BUILT_IN:
         raise LeaderboardError(f"agent kind {name!r} is built in")
-    _REGISTRY.pop(name, None)
+    KINDS.remove(name)
 
 
 def agent_kinds() -> list[str]:
-    return sorted(_REGISTRY)
+    return sorted(KINDS.names())
 
 
 def get_kind(name: str) -> AgentKind:
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise LeaderboardError(f"unknown agent kind {name!r}; known: {agent_kinds()}") from None
+    return KINDS.get(name)
 
 
 def needs_weights(name: str) -> bool:
@@ -68,3 +85,6 @@ def resolve(path: str) -> Callable[..., Any]:
     """Import ``module:attr``."""
     module, _, attr = path.partition(":")
     return getattr(importlib.import_module(module), attr)
+
+
+from . import adapters as _adapters  # noqa: E402, F401  (registers the built-in kinds)

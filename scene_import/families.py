@@ -1,0 +1,55 @@
+"""Scene families: named builders of scenes ``<family>-<seed>``, built when a command needs one that is missing.
+
+The procedural homes (``quantico``, ``pleasant``) register here; a separate package adds a family with
+``@register_scene_family(name)`` in a module named by an entry point of the ``astar_nav_bench.scenes`` group.
+A builder is ``build(seed, name=None, data_root=None, overwrite=False) -> SceneBundle``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+from .bundle import SceneBundle
+from .errors import SceneError
+from .plugins import GROUPS, Registry
+from .procedural import FAMILIES
+from .sources import build_procedural
+
+SceneBuilder = Callable[..., SceneBundle]
+SCENE_FAMILIES: Registry[SceneBuilder] = Registry("scene family", GROUPS["scenes"], SceneError)
+_NAME = re.compile(r"^(?P<family>[A-Za-z][\w.]*?)-(?P<seed>\d+)$")
+
+
+def register_scene_family(name: str, replace: bool = False) -> Callable[[SceneBuilder], SceneBuilder]:
+    """Decorator: register ``build(seed, name=None, data_root=None, overwrite=False) -> SceneBundle``."""
+    return SCENE_FAMILIES.decorator(name, replace)
+
+
+def scene_family_names() -> list[str]:
+    return SCENE_FAMILIES.names()
+
+
+def build_family_scene(family: str, seed: int, name: str | None = None, data_root: str | Path | None = None,
+                       overwrite: bool = False) -> SceneBundle:
+    """Build scene ``name`` (default ``<family>-<seed>``) with the registered family's builder."""
+    return SCENE_FAMILIES.get(family)(int(seed), name=name, data_root=data_root, overwrite=overwrite)
+
+
+def family_of(scene: str) -> tuple[str, int] | None:
+    """``(family, seed)`` when ``scene`` is named ``<family>-<seed>`` for a registered family, else None."""
+    match = _NAME.match(scene)
+    if match is None or match.group("family") not in SCENE_FAMILIES:
+        return None
+    return match.group("family"), int(match.group("seed"))
+
+
+def _procedural(family: str, seed: int, name: str | None = None, data_root: str | Path | None = None,
+                overwrite: bool = False) -> SceneBundle:
+    return build_procedural(family, seed, name=name, data_root=data_root, overwrite=overwrite)
+
+
+for _family in FAMILIES:
+    register_scene_family(_family)(partial(_procedural, _family))
