@@ -1,87 +1,141 @@
-"""Greedy evaluation of any agent (``act(obs) -> LongTensor (N,)``, ``reset(done_mask)``) on test episodes."""
+"""The one episode-playing loop: any agent (``act(obs) -> LongTensor (N,)``, ``reset(done_mask)``) on an env's
+episodes, greedy, every episode of the first ``n`` exactly once.
+
+``benchmark run`` calls it in process for custom scenes (``evaluate``), the leaderboard in its sandboxed child
+process (``play_episodes`` with a per-episode time limit and a callback streaming each episode), so both report
+the same per-episode results for the same agent and episodes. What the agent does wrong (raises, returns an
+invalid or NaN action, runs past the time limit) raises ``AgentFault`` naming the reason.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import time
+from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 import torch
 from tqdm import tqdm
 
+from tasks.actions import InvalidAction, check_actions
 
-@dataclass
-class EvalResult:
-    """Per-episode metrics (dicts of floats) and top-down trajectories of the evaluated episodes."""
+from .results import AgentFault, EvalResult
 
-    episodes: list[dict[str, float]] = field(default_factory=list)
-    trajectories: list[dict[str, Any]] = field(default_factory=list)
-
-    def summary(self) -> dict[str, float]:
-        """Metrics averaged per episode, plus ``episodes`` (the count)."""
-        keys = self.episodes[0].keys() if self.episodes else []
-        out = {k: float(np.mean([e[k] for e in self.episodes])) for k in keys}
-        out["episodes"] = float(len(self.episodes))
-        return out
+__all__ = ["AgentFault", "EvalResult", "checked_action", "evaluate", "play_episodes", "with_pose"]
 
 
-def with_pose(obs: dict[str, torch.Tensor], info: dict[str, Any]) -> dict[str, torch.Tensor]:
-    """The observation plus the agent pose from ``info``, which the oracle reads: ``positions`` (of the episode
-    the observation belongs to: ``next_positions`` after an auto-reset) and ``yaw``."""
+def with_pose(obs: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+    """The observation plus the agent pose that the oracle reads: ``positions`` (N, 2) and ``yaw`` (N,) of the
+    episode the observation belongs to (``next_positions`` / ``next_yaw`` after an auto-reset)."""
     out = dict(obs)
-    if "positions" in info:
-        out["positions"] = info.get("next_positions", info["positions"])
-    if "yaw" in info:
-        out["yaw"] = info["yaw"]
+    for key in ("positions", "yaw"):
+        if key in info:
+            out[key] = info.get(f"next_{key}", info[key])
     return out
 
 
-def _goal_xy(env: Any, info: dict[str, Any], k: int) -> list[float] | None:
-    """The final goal of the episode env ``k`` plays next (after a reset or an auto-reset)."""
-    if "episode_index" not in info:
-        return None
-    return [float(v) for v in env.episodes[int(info["episode_index"][k])].goal_xy[:2]]
+def checked_action(action: Any, num_envs: int, num_actions: int) -> torch.Tensor:
+    """An agent's action as a long tensor (N,): ``tasks.actions.check_actions`` (the env's own check) on a torch
+    tensor; anything else raises AgentFault naming what is wrong (NaN, count, type, range)."""
+    if not isinstance(action, torch.Tensor):
+        raise AgentFault("invalid action", f"act() returned {type(action).__name__}, expected a torch tensor")
+    try:
+        return check_actions(action, num_envs, num_actions)
+    except InvalidAction as exc:
+        raise AgentFault(exc.reason, f"act() returned {exc}") from exc
+
+
+def _call(what: str, fn: Callable[..., Any], *args: Any) -> Any:
+    try:
+        return fn(*args)
+    except Exception as exc:
+        raise AgentFault(f"agent raised in {what}", _trace(exc)) from exc
+
+
+def _trace(exc: BaseException) -> str:
+    import traceback
+
+    return "".join(traceback.format_exception(exc))[-4000:]
+
+
+def _metrics(env: Any, info: dict[str, Any], k: int) -> dict[str, Any]:
+    """Env ``k``'s finished episode: every metric as a float, ``episode_id``; non-finite metrics raise."""
+    ep = {m: float(v[k]) for m, v in info["episode"].items()}
+    bad = [m for m, v in ep.items() if not math.isfinite(v)]
+    if bad:
+        raise AgentFault("NaN metric", f"env reported non-finite {bad}")
+    index = int(ep["episode_index"])
+    ep["episode_id"] = str(getattr(env.episodes[index], "episode_id", index))
+    return ep
+
+
+def play_episodes(env: Any, agent: Any, n_episodes: int | None = None, seed: int = 0, keep_trajectories: int = 0,
+                  episode_s: float | None = None, on_episode: Callable[[int, dict, dict | None], None] | None = None,
+                  progress: bool = False, desc: str = "eval") -> EvalResult:
+    """Play episodes 0..n-1 of ``env`` (file order: ``shuffle=False``), each exactly once, with every env of the
+    batch; results come back in episode order. ``n_episodes`` defaults to ``len(env.episodes)``.
+
+    ``keep_trajectories``: poses and actions of the first K episodes (enough to plot or film them).
+    ``episode_s``: an episode running longer raises AgentFault("episode time limit"). ``on_episode(k, metrics,
+    trajectory or None)`` is called as each counted episode finishes (the leaderboard streams them).
+    """
+    num = env.num_envs
+    n = int(n_episodes or len(env.episodes))
+    if n > len(env.episodes):
+        raise ValueError(f"the env holds {len(env.episodes)} episodes, {n} were asked for")
+    done: dict[int, tuple[dict, dict | None]] = {}
+    obs, info = env.reset(seed=seed)
+    obs = with_pose(obs, info)
+    _call("reset", agent.reset, torch.ones(num, dtype=torch.bool))
+    traces = [_start_trace(obs, k) for k in range(num)]
+    started = [time.monotonic()] * num
+    bar = tqdm(total=n, desc=desc, unit="ep", disable=not progress, leave=False)
+    while len(done) < n:
+        with torch.no_grad():
+            action = checked_action(_call("act", agent.act, obs), num, env.num_actions)
+        obs, _reward, _term, _trunc, info = env.step(action)
+        now = time.monotonic()
+        for k in range(num):
+            traces[k]["actions"].append(int(action[k]))
+            traces[k]["xy"].append(info["positions"][k].tolist()[:2])
+            traces[k]["yaw"].append(float(info["yaw"][k]))
+            if episode_s is not None and now - started[k] > episode_s:
+                raise AgentFault("episode time limit", f"episode {len(done)} ran past {episode_s:g} s")
+        obs = with_pose(obs, info)
+        mask = info.get("done_mask")
+        if "episode" not in info or mask is None:
+            continue
+        finished = torch.nonzero(mask.bool().cpu()).reshape(-1).tolist()
+        for k in finished:
+            ep = _metrics(env, info, k)
+            index = int(ep["episode_index"])
+            if index < n and index not in done:  # an episode handed out again (the order wrapped) is not counted
+                trace = traces[k] if index < keep_trajectories else None
+                if trace is not None:
+                    trace.update(episode=index, goal=[float(v) for v in env.episodes[index].goal_xy[:2]],
+                                 success=ep.get("success", 0.0) > 0.5)
+                done[index] = (ep, trace)
+                if on_episode is not None:
+                    on_episode(index, ep, trace)
+                bar.update(1)
+            traces[k] = _start_trace(obs, k)
+            started[k] = now
+        _call("reset", agent.reset, mask)
+    bar.close()
+    ordered = [done[i] for i in range(n)]
+    return EvalResult([e for e, _ in ordered], [t for _, t in ordered if t is not None])
+
+
+def _start_trace(obs: dict[str, Any], k: int) -> dict[str, Any]:
+    """A new episode's trace: the start pose (from the pose ``with_pose`` put in the observation)."""
+    xy = [obs["positions"][k].tolist()[:2]] if "positions" in obs else []
+    return {"xy": xy, "yaw": [float(obs["yaw"][k])] if "yaw" in obs else [], "actions": []}
 
 
 def evaluate(env: Any, agent: Any, n_episodes: int | None = None, seed: int = 0, progress: bool = True,
-             desc: str = "eval") -> EvalResult:
-    """Run ``agent`` on ``env`` until every env has finished ``ceil(n_episodes / num_envs)`` episodes.
-
-    Each env contributes the same number of episodes, so short (often successful) episodes are not
-    over-represented. ``n_episodes`` defaults to ``len(env.episodes)``.
-    """
-    n = env.num_envs
-    n_episodes = int(n_episodes or len(env.episodes))
-    quota = math.ceil(n_episodes / n)
-    done_count = np.zeros(n, dtype=np.int64)
-    result = EvalResult()
-    obs, info = env.reset(seed=seed)
-    agent.reset(None)
-    paths: list[list[list[float]]] = [[] for _ in range(n)]
-    goals = [_goal_xy(env, info, k) for k in range(n)]
-    bar = tqdm(total=quota * n, desc=desc, unit="ep", disable=not progress, leave=False)
-    while (done_count < quota).any():
-        if "positions" in info:
-            pose = info.get("next_positions", info["positions"])
-            for k in range(n):
-                paths[k].append(pose[k].tolist()[:2])
-        actions = agent.act(with_pose(obs, info))
-        obs, _, terminated, truncated, info = env.step(actions)
-        done = (terminated.bool() | truncated.bool()).cpu()
-        if "episode" in info:
-            mask = info["done_mask"].bool().cpu()
-            for k in torch.nonzero(mask).reshape(-1).tolist():
-                paths[k].append(info["positions"][k].tolist()[:2])  # where the episode ended
-                if done_count[k] < quota:
-                    metrics = {m: float(v[k]) for m, v in info["episode"].items()}
-                    result.episodes.append(metrics)
-                    result.trajectories.append({"path": np.asarray(paths[k]), "goal": goals[k],
-                                                "success": metrics.get("success", 0.0) > 0.5})
-                    bar.update(1)
-                done_count[k] += 1
-                paths[k] = []
-                goals[k] = _goal_xy(env, info, k)
-        agent.reset(done)
-    bar.close()
+             desc: str = "eval", keep_trajectories: int = 24) -> EvalResult:
+    """``play_episodes`` in this process, with a progress bar (``benchmark run`` on custom scenes, bench/)."""
+    t0 = time.monotonic()
+    result = play_episodes(env, agent, n_episodes, seed, keep_trajectories, progress=progress, desc=desc)
+    result.seconds = time.monotonic() - t0
     return result

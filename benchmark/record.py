@@ -6,8 +6,6 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
@@ -72,8 +70,8 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
         rows = leaderboard(store, bench)
     out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows),
                            "baselines": baselines}
-    if outcome.result is not None and outcome.result.ok:
-        out["episodes"], out["trajectories"] = run_view(outcome.result.episodes, outcome.result.trajectories)
+    if outcome.result is not None and outcome.result.ok:  # the one evaluation loop's results, as a run reports them
+        out["episodes"], out["trajectories"] = outcome.result.episodes, outcome.result.trajectories
     return out
 
 
@@ -81,12 +79,3 @@ def record_baselines(bench: str, root: Path, episodes: int, sensor: int) -> list
     """The random and A* oracle entries beside a run's (evaluated once per benchmark and episode count)."""
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     return [o.message for o in submit_baselines(bench, root, limits=limits, sensor_size=sensor)]
-
-
-def run_view(episodes: list[dict[str, Any]], trajectories: list[dict[str, Any]]
-             ) -> tuple[list[dict[str, float]], list[dict[str, Any]]]:
-    """The leaderboard's per-episode results as a run reports them: numeric metrics, and plot trajectories."""
-    eps = [{k: float(v) for k, v in e.items() if isinstance(v, int | float)} for e in episodes]
-    trajs = [{"path": np.asarray(t["xy"])[:, :2], "goal": t.get("goal"),
-              "success": eps[k].get("success", 0.0) > 0.5} for k, t in enumerate(trajectories) if t.get("xy")]
-    return eps, trajs

@@ -40,12 +40,13 @@ class BenchmarkDef:
 
     name: str
     scene: str  # bundle name, e.g. "quantico-0"
-    family: str  # procedural family that builds the scene when it is missing
+    family: str  # scene family (``scene_import.families``) that builds the scene when it is missing
     scene_seed: int
     n_episodes: int = 500
     episode_seed: int = 0
     split: str = "test"
     env_factory: str = "tasks:make_env"
+    env_id: str = "PointNav-v1"  # a ManiSkill env id registered as a PointNav task (``tasks.vector.env_class``)
     episode_maker: str = "tasks.episodes:make_episodes"
     episode_saver: str = "tasks.episodes:save_episodes"
     episode_loader: str = "tasks.episodes:load_episodes"  # (path, bundle): checks every episode
@@ -150,9 +151,9 @@ def _ensure_scene(bench: BenchmarkDef, root: str | Path | None) -> SceneBundle:
     except SceneError:
         if (scenes_dir(root) / bench.scene).exists():
             raise
-    from scene_import import build_procedural
+    from scene_import.families import build_family_scene
 
-    return build_procedural(bench.family, bench.scene_seed, name=bench.scene, data_root=root)
+    return build_family_scene(bench.family, bench.scene_seed, name=bench.scene, data_root=root)
 
 
 def prepare_benchmark(

@@ -1,7 +1,8 @@
 """Held-out evaluation in a separate (spawned) process with per-episode and overall time limits.
 
 The child builds the benchmark's env and the agent from the registry's factory for the manifest's
-kind, plays every test episode greedily and streams one message per finished episode. The parent
+kind, plays every test episode greedily with the one evaluation loop (``agents.evaluate.play_episodes``, the
+loop ``benchmark run`` uses in process) and streams one message per finished episode. The parent
 watches the clock: a child that raises, returns an invalid or NaN action, runs past a limit or dies
 yields a failure (reason + detail) instead of results.
 """
@@ -12,18 +13,20 @@ import math
 import multiprocessing as mp
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from tqdm import tqdm
 
+from agents.results import AgentFault, EvalResult
 from scene_import.errors import AstarNavError
 
 from .benchmarks import PreparedBenchmark
 from .errors import LeaderboardError, SubmissionRefused
 from .registry import get_kind, resolve
-from .store import METRICS
 from .submission import Submission
+
+__all__ = ["EvalLimits", "EvalResult", "evaluate", "waypoint_goals"]
 
 
 @dataclass(frozen=True)
@@ -48,67 +51,8 @@ class EvalLimits:
             raise LeaderboardError(f"max_episodes = {self.max_episodes!r}: must be None (all) or >= 1")
 
 
-@dataclass
-class EvalResult:
-    ok: bool
-    episodes: list[dict[str, Any]] = field(default_factory=list)
-    trajectories: list[dict[str, Any]] = field(default_factory=list)
-    seconds: float = 0.0
-    reason: str = ""
-    detail: str = ""
-
-
-class _Failure(Exception):
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(f"{reason}: {detail}")
-        self.reason, self.detail = reason, detail
-
-
 class _Refused(Exception):
     """The submission itself is unusable (user error): no failure row, a clear error in the parent."""
-
-
-def check_action(action: Any, num_envs: int, num_actions: int):
-    """A LongTensor (N,) in range, or _Failure naming what is wrong (NaN, shape, type, range)."""
-    import torch
-
-    if not isinstance(action, torch.Tensor):
-        raise _Failure("invalid action", f"act() returned {type(action).__name__}, expected a torch tensor")
-    if action.is_floating_point():
-        if torch.isnan(action).any():
-            raise _Failure("NaN action", f"act() returned NaN: {action.tolist()}")
-        if not torch.equal(action, action.round()):
-            raise _Failure("invalid action", f"act() returned non-integer actions {action.tolist()}")
-    elif action.dtype == torch.bool or action.is_complex():
-        raise _Failure("invalid action", f"act() returned dtype {action.dtype}")
-    if tuple(action.shape) != (num_envs,):
-        raise _Failure(
-            "invalid action", f"act() returned shape {tuple(action.shape)}, expected ({num_envs},)"
-        )
-    action = action.long()
-    if bool(((action < 0) | (action >= num_actions)).any()):
-        raise _Failure(
-            "invalid action", f"act() returned {action.tolist()}, valid actions are 0..{num_actions - 1}"
-        )
-    return action
-
-
-def with_pose(obs: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
-    """The observation plus the agent pose (``positions``, ``yaw`` from ``info``), which the oracle reads."""
-    return {**obs, **{k: info[k] for k in ("positions", "yaw") if k in info}}
-
-
-def next_pose(env: Any, info: dict[str, Any], k: int) -> dict[str, Any]:
-    """The pose at the start of auto-reset episode ``k`` (the step's ``info`` holds the finished one's)."""
-    import torch
-
-    pose = {key: info[key] for key in ("positions", "yaw") if key in info}
-    if "next_positions" in info:
-        pose["positions"] = info["next_positions"]
-    ep = env.episodes[k % len(env.episodes)]
-    if "yaw" in pose and hasattr(ep, "start_yaw"):
-        pose["yaw"] = torch.full_like(pose["yaw"], float(ep.start_yaw))
-    return pose
 
 
 def waypoint_goals(job: dict[str, Any]) -> dict[str, Any]:
@@ -128,7 +72,7 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
         _play(conn, job)
     except _Refused as r:
         conn.send(("refused", str(r)))
-    except _Failure as f:
+    except AgentFault as f:
         conn.send(("fail", f.reason, f.detail))
     except BaseException as exc:  # everything the agent or env raises becomes a failure record
         conn.send(("fail", "crashed", "".join(traceback.format_exception(exc))[-4000:]))
@@ -138,6 +82,8 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
 
 def _play(conn: Any, job: dict[str, Any]) -> None:
     import torch
+
+    from agents.evaluate import play_episodes
 
     from .submission import load_weights
 
@@ -154,6 +100,7 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
             data_root=job["data_root"],
             seed=job["seed"],
             obs_mode=job["obs_mode"],
+            env_id=job["env_id"],
             **waypoint_goals(job),
         )
         weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
@@ -168,62 +115,14 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
     except AstarNavError as exc:
         raise _Refused(str(exc)) from exc
     except Exception as exc:
-        raise _Failure("load failed", "".join(traceback.format_exception(exc))[-4000:]) from exc
+        raise AgentFault("load failed", "".join(traceback.format_exception(exc))[-4000:]) from exc
     n = job["n_episodes"]
     if n > len(env.episodes):
-        raise _Failure("load failed", f"the env holds {len(env.episodes)} episodes, the benchmark needs {n}")
+        raise AgentFault("load failed", f"the env holds {len(env.episodes)} episodes, the benchmark needs {n}")
     conn.send(("ready", n))
-
-    def call(what: str, fn: Any, *args: Any) -> Any:
-        try:
-            return fn(*args)
-        except Exception as exc:
-            detail = "".join(traceback.format_exception(exc))[-4000:]
-            raise _Failure(f"agent raised in {what}", detail) from exc
-
     # a non-train split plays the file's episodes in order (tasks.make_env); reset(seed) starts at the first
-    obs, info = env.reset(seed=job["seed"])
-    obs = with_pose(obs, info)
-    call("reset", agent.reset, torch.ones(env.num_envs, dtype=torch.bool))
-    path = [info["positions"][0].tolist()] if "positions" in info else []
-    yaws = [float(info["yaw"][0])] if "yaw" in info else []  # poses and actions: enough to film the episode
-    actions: list[int] = []
-    k, t0 = 0, time.monotonic()
-    while k < n:
-        with torch.no_grad():
-            action = call("act", agent.act, obs)
-        action = check_action(action, env.num_envs, env.num_actions)
-        actions.append(int(action[0]))
-        obs, _reward, _term, _trunc, info = env.step(action)
-        if time.monotonic() - t0 > job["episode_s"]:
-            raise _Failure("episode time limit", f"episode {k} ran past {job['episode_s']:g} s")
-        if "positions" in info:
-            path.append(info["positions"][0].tolist())
-        if "yaw" in info:
-            yaws.append(float(info["yaw"][0]))
-        mask = info.get("done_mask")
-        if "episode" not in info or mask is None or not bool(mask[0]):
-            obs = with_pose(obs, info)
-            continue
-        ep = {key: float(info["episode"][key][0]) for key in METRICS}
-        bad = [key for key, v in ep.items() if not math.isfinite(v)]
-        if bad:
-            raise _Failure("NaN metric", f"episode {k}: env reported non-finite {bad}")
-        finished = info["episode"].get("episode_index")  # info["episode_index"] is the next episode's
-        index = int(finished[0]) if finished is not None else k % len(env.episodes)
-        ep["episode_id"] = str(getattr(env.episodes[index], "episode_id", index))
-        traj = None
-        if k < job["keep_trajectories"]:
-            goal = getattr(env.episodes[index], "goal_xy", None)
-            traj = {"episode": index, "xy": path, "goal": None if goal is None else [float(v) for v in goal]}
-            traj.update(yaw=yaws, actions=actions)
-        conn.send(("episode", k, ep, traj))
-        k += 1
-        obs = with_pose(obs, next_pose(env, info, k))
-        call("reset", agent.reset, mask)
-        path = [obs["positions"][0].tolist()] if "positions" in obs else []
-        yaws, actions = ([float(obs["yaw"][0])] if "yaw" in obs else []), []
-        t0 = time.monotonic()
+    play_episodes(env, agent, n, job["seed"], job["keep_trajectories"], job["episode_s"],
+                  on_episode=lambda k, ep, traj: conn.send(("episode", k, ep, traj)))
     conn.send(("done",))
 
 
@@ -237,6 +136,7 @@ def evaluate(
         "env_factory": prepared.bench.env_factory,
         "agent_factory": kind.factory,
         "obs_mode": "rgb+depth" if kind.visual else "state_dict",  # pointgoal and heading only: no rendering
+        "env_id": prepared.bench.env_id,
         "scene": prepared.bench.scene,
         "episodes_path": str(prepared.episodes_path),
         "split": prepared.bench.split,

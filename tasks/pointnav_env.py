@@ -24,6 +24,7 @@ from scene_import.maniskill_scene import BundleSceneBuilder
 from scene_import.render_device import require_render_device
 from scene_import.sapien_scene import CAMERA_FOV_DEG, CAMERA_HEIGHT, MAX_DEPTH, picture_to_frame
 
+from .actions import check_actions
 from .episodes import Episode, default_episodes_path, load_episodes, make_episodes
 from .errors import TaskError
 from .goals import FinalGoalProvider, GoalProvider
@@ -49,7 +50,19 @@ def resolve_episodes(bundle: SceneBundle, episodes, split: str, seed: int = 0) -
 
 @register_env("PointNav-v1", max_episode_steps=MAX_EPISODE_STEPS)
 class PointNavEnv(BaseEnv):
-    """RGB-D PointNav in a scene bundle (see the module docstring)."""
+    """**Task Description:**
+    Point-goal navigation in a scene bundle: a kinematic body carrying an RGB-D camera at 1.25 m moves 0.25 m
+    forward or turns 10 deg per step (and stops, with ``stop_action``) to reach a goal given as (rho, phi) in its
+    own frame. A goal provider (a curriculum) may insert A* waypoints before the final goal.
+
+    **Randomizations:**
+    - the episode (start pose and goal) is drawn from the episode file: at random on the train split, in file
+      order otherwise (``tasks.episode_order``); nothing in the scene itself is randomized
+
+    **Success Conditions:**
+    - the agent is within 0.2 m (geodesic) of the final goal, and has called STOP when ``stop_action`` is on;
+      an episode ends at success, at STOP, or after 500 steps
+    """
 
     SUPPORTED_ROBOTS = ["none"]
     SUPPORTED_REWARD_MODES = ("dense", "sparse", "none")
@@ -80,6 +93,11 @@ class PointNavEnv(BaseEnv):
         self.single_action_space = gym.spaces.Discrete(self.num_actions)
         self._orig_single_action_space = self.single_action_space
         self.action_space = gym.spaces.MultiDiscrete([self.num_actions] * self.num_envs)
+
+    @classmethod
+    def played_scene(cls, scene: str, **kwargs) -> str:
+        """The scene this env plays when made with ``scene`` and ``kwargs`` (its episodes are that scene's)."""
+        return scene
 
     # ---------------------------------------------------------------- scene and sensors
     @property
@@ -164,25 +182,10 @@ class PointNavEnv(BaseEnv):
         """Kinematic motion on the navmap; no physics step (nothing in the scene is dynamic)."""
         if action is None:
             return None
-        action = self._check_action(action)
+        action = check_actions(action, self.num_envs, self.num_actions, self.device)
         self.core.step(action)
         self._set_body_pose(self._all_envs)
         return action
-
-    def _check_action(self, action) -> torch.Tensor:
-        """Actions as a long tensor (N,) on the env's device; non-integer, miscounted or unknown ones raise."""
-        a = torch.as_tensor(action, device=self.device)
-        if a.dtype.is_floating_point and not bool((a == a.round()).all()):
-            raise TaskError(f"actions must be integers, got {a.tolist()}")
-        a = a.long().reshape(-1)
-        if a.shape[0] != self.num_envs:
-            raise TaskError(f"expected {self.num_envs} actions, got {a.shape[0]} ({a.tolist()})")
-        if bool(((a < 0) | (a >= self.num_actions)).any()):
-            raise TaskError(
-                f"action out of range in {a.tolist()}: valid actions are 0..{self.num_actions - 1} "
-                f"(0 forward, 1 left, 2 right{', 3 stop' if self.stop_action else ''})"
-            )
-        return a
 
     def evaluate(self) -> dict:
         return self.core.evaluation()
@@ -245,10 +248,21 @@ class PointNavEnv(BaseEnv):
 
 @register_env("PointNavTL-v1", max_episode_steps=MAX_EPISODE_STEPS)
 class PointNavTLEnv(PointNavEnv):
-    """Transfer: train in ``scene`` (a quantico home), test in ``transfer_scene`` (a pleasant home).
+    """**Task Description:**
+    Transfer PointNav: ``PointNav-v1`` in a pair of scenes, trained in ``scene`` (a quantico home) and tested in
+    ``transfer_scene`` (a pleasant home). ``phase="train"`` plays the train scene, ``phase="transfer"`` the
+    transfer scene; ``scene_pair`` holds both.
 
-    ``phase="train"`` plays the train scene, ``phase="transfer"`` the transfer scene; ``scene_pair`` has both.
+    **Randomizations:**
+    - as ``PointNav-v1``: episodes from the played scene's file, at random on the train split, else in order
+
+    **Success Conditions:**
+    - as ``PointNav-v1``: within 0.2 m of the final goal (after STOP with ``stop_action``), at most 500 steps
     """
+
+    @classmethod
+    def played_scene(cls, scene: str, transfer_scene: str = "pleasant-0", phase: str = "train", **kwargs) -> str:
+        return transfer_scene if phase == "transfer" else scene
 
     def __init__(self, *args, scene: str = "quantico-0", transfer_scene: str = "pleasant-0",
                  phase: str = "train", **kwargs) -> None:

@@ -2,24 +2,48 @@
 
 On CUDA it is one ManiSkill env on the GPU backend (``physx_cuda``, many sub-scenes); on the CPU,
 where ManiSkill's ``physx_cpu`` holds one env, it steps ``num_envs`` env instances in one process.
+Env ids are looked up in ManiSkill's registry (``@register_env``): every registered subclass of
+``PointNavEnv`` is a PointNav task, ours and those of plugins (entry-point group ``astar_nav_bench.envs``).
 """
 
 from __future__ import annotations
 
 import torch
+from mani_skill.utils.registration import REGISTERED_ENVS
 
 from scene_import import SceneBundle
+from scene_import.plugins import GROUPS, load_plugins
 
+from .actions import check_actions
 from .episode_order import EpisodeOrder
 from .errors import TaskError
 from .goals import GoalProvider
-from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, PointNavTLEnv, resolve_episodes
+from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, resolve_episodes
 
 METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions",
                "geodesic_distance")
 STEP_INFO_KEYS = ("positions", "yaw", "goal_index", "episode_index", "steps", "done", "next_positions",
-                  "next_episode_index", *METRIC_KEYS)  # what ``step`` reads from each env's info
-ENV_IDS = {"PointNav-v1": PointNavEnv, "PointNavTL-v1": PointNavTLEnv}
+                  "next_yaw", "next_episode_index", *METRIC_KEYS)  # what ``step`` reads from each env's info
+__all__ = ["PointNavVecEnv", "check_actions", "env_class", "make_env", "pointnav_env_ids"]
+
+
+def pointnav_env_ids() -> list[str]:
+    """The registered ManiSkill env ids that are PointNav tasks (plugins loaded first)."""
+    load_plugins(GROUPS["envs"])
+    return sorted(uid for uid, spec in REGISTERED_ENVS.items()
+                  if isinstance(spec.cls, type) and issubclass(spec.cls, PointNavEnv))
+
+
+def env_class(env_id: str) -> type[PointNavEnv]:
+    """The class registered as ``env_id``; TaskError for an unknown id or a ManiSkill env that is not PointNav."""
+    load_plugins(GROUPS["envs"])
+    spec = REGISTERED_ENVS.get(env_id)
+    if spec is None:
+        raise TaskError(f"unknown env id {env_id!r}: use one of {', '.join(pointnav_env_ids())}")
+    if not (isinstance(spec.cls, type) and issubclass(spec.cls, PointNavEnv)):
+        raise TaskError(f"env id {env_id!r} is a ManiSkill env but not a PointNav task (a subclass of "
+                        f"tasks.PointNavEnv); PointNav ids: {', '.join(pointnav_env_ids())}")
+    return spec.cls
 
 
 class PointNavVecEnv:
@@ -81,9 +105,11 @@ class PointNavVecEnv:
                 else:
                     obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
                 info["next_positions"] = new_info["positions"].clone()
+                info["next_yaw"] = new_info["yaw"].clone()
                 info["next_episode_index"] = new_info["episode_index"].clone()
             else:
                 info["next_positions"] = info["positions"]
+                info["next_yaw"] = info["yaw"]
                 info["next_episode_index"] = info["episode_index"]
             obs_l.append(obs)
             rew_l.append(rew)
@@ -94,7 +120,8 @@ class PointNavVecEnv:
         info = _cat(info_l, STEP_INFO_KEYS)
         done = info["done"]
         out_info = {"positions": info["positions"], "yaw": info["yaw"],
-                    "next_positions": info["next_positions"], "episode_index": info["next_episode_index"],
+                    "next_positions": info["next_positions"], "next_yaw": info["next_yaw"],
+                    "episode_index": info["next_episode_index"],
                     "done_mask": done, "goal_index": info["goal_index"]}
         if bool(done.any()):
             out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, "steps", "episode_index")}
@@ -105,19 +132,6 @@ class PointNavVecEnv:
     def close(self) -> None:
         for env in self.envs:
             env.close()
-
-
-def check_actions(actions, num_envs: int, num_actions: int) -> torch.Tensor:
-    """A batched env's actions as a long tensor (N,); floats, a wrong count or an unknown action raise."""
-    a = torch.as_tensor(actions)
-    if a.dtype.is_floating_point or a.dtype == torch.bool:
-        raise TaskError(f"actions must be an integer tensor, got dtype {a.dtype}")
-    a = a.reshape(-1).long()
-    if a.numel() != num_envs:
-        raise TaskError(f"expected {num_envs} actions, got {a.numel()}")
-    if bool(((a < 0) | (a >= num_actions)).any()):
-        raise TaskError(f"action out of range in {a.tolist()}: valid actions are 0..{num_actions - 1}")
-    return a
 
 
 def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
@@ -137,18 +151,15 @@ def make_env(scene: str = "quantico-0", episodes=None, split: str = "train", num
              stop_action: bool = False, data_root=None, seed: int = 0, sim_backend: str = "auto",
              shuffle: bool | None = None, obs_mode: str = "rgb+depth", env_id: str = "PointNav-v1",
              **env_kwargs) -> PointNavVecEnv:
-    """A batched PointNav env (see ``docs/contracts.md``); ``shuffle`` defaults to True on the train split."""
+    """A batched PointNav env of the registered ``env_id`` (see ``docs/contracts.md``); ``shuffle`` defaults to
+    True on the train split."""
     if num_envs < 1:
         raise TaskError(f"num_envs must be >= 1, got {num_envs}")
-    if env_id not in ENV_IDS:
-        raise TaskError(f"unknown env id {env_id!r}: use one of {', '.join(ENV_IDS)}")
+    cls = env_class(env_id)
+    env_kwargs = {**REGISTERED_ENVS[env_id].default_kwargs, **env_kwargs}
     if sim_backend == "auto":
         sim_backend = "physx_cuda" if torch.cuda.is_available() and num_envs > 1 else "physx_cpu"
-    cls = ENV_IDS[env_id]
-    scene_name = scene
-    if cls is PointNavTLEnv and env_kwargs.get("phase", "train") == "transfer":
-        scene_name = env_kwargs.get("transfer_scene", "pleasant-0")
-    eps = resolve_episodes(SceneBundle.load(scene_name, data_root), episodes, split, seed)
+    eps = resolve_episodes(SceneBundle.load(cls.played_scene(scene, **env_kwargs), data_root), episodes, split, seed)
     render_backend = "gpu" if torch.cuda.is_available() else "cpu"
     common = dict(scene=scene, episodes=eps, split=split, data_root=data_root, goal_provider=goal_provider,
                   stop_action=stop_action, sensor_width=sensor_width, sensor_height=sensor_height,

@@ -18,12 +18,13 @@ import torch
 from agents.perception.latent_cache import LatentCache
 from scene_import import SceneBundle
 from tasks import Episode, GoalProvider
+from tasks.actions import check_actions
 from tasks.episode_order import EpisodeOrder
 from tasks.errors import TaskError
 from tasks.goals import FinalGoalProvider
 from tasks.nav_core import NavCore
 from tasks.pointnav_env import MAX_EPISODE_STEPS
-from tasks.vector import METRIC_KEYS, check_actions
+from tasks.vector import METRIC_KEYS
 
 FIELD_CAPACITY = 4096  # final-goal distance fields kept: every training goal, after the first visits
 
@@ -90,6 +91,7 @@ class CachedPointNavEnv:
             info["episode"].update(steps=self.steps.clone(), episode_index=ev["episode_index"].float())
             self._begin(torch.nonzero(done).reshape(-1).tolist())
         info["next_positions"] = self.core.pos.clone()
+        info["next_yaw"] = self.core.yaw.clone()
         info["episode_index"] = self.core.episode_idx.clone()
         return self.observe(), reward, term, trunc, info
 

@@ -65,11 +65,12 @@ def draw_navmap(ax: Any, navmap: Any) -> None:
 
 
 def plot_trajectories(navmap: Any, trajectories: list[dict[str, Any]], path: Path, title: str = "") -> Path:
-    """Test trajectories over the navigable map: green succeeded, red failed; circles start, stars goal."""
+    """Test trajectories (``agents.evaluate``'s: ``xy``, ``goal``, ``success``) over the navigable map: green
+    succeeded, red failed; circles start, stars goal."""
     fig, ax = plt.subplots(figsize=(6, 6))
     draw_navmap(ax, navmap)
     for t in trajectories:
-        p = np.asarray(t["path"])
+        p = np.asarray(t.get("xy", []), dtype=np.float64).reshape(-1, 2)
         if len(p) == 0:
             continue
         color = "tab:green" if t.get("success") else "tab:red"

@@ -2,9 +2,10 @@
 
 Policy observation group ``policy`` = concat(z_rgb, z_depth, goal, heading), goal = (rho, cos phi, sin phi) by
 default (as Habitat's PointNav baselines feed it; ``goal_encoding="polar"`` gives the env's raw (rho, phi), which
-PPO failed to learn from at small step budgets: see ``benchmark.presets``). Actions arrive from rsl-rl
-as float indices (N, 1). Finished training episodes are reported to the curriculum (``episode_done``), their
-success/SPL go to ``extras["log"]`` (TensorBoard through rsl-rl's logger) and to ``history`` (the training curve).
+PPO failed to learn from at small step budgets: see docs/measurements.md). Actions arrive from rsl-rl
+as float indices (N, 1) and go to the env's action check unchanged. Finished training episodes are reported to
+the curriculum (``episode_done``), their success/SPL go to ``extras["log"]`` (TensorBoard through rsl-rl's
+logger) and to ``history`` (the training curve).
 """
 
 from __future__ import annotations
@@ -71,7 +72,9 @@ class NavVecEnv(VecEnv):
         self.curriculum = curriculum
         self.on_step = on_step
         self.num_envs = int(env.num_envs)
-        self.num_actions = 1  # one float column holding the action index (see CategoricalDistribution)
+        # rsl-rl's VecEnv.num_actions is the width of the action tensor: one float column holding the index (see
+        # CategoricalDistribution); the env's num_actions (3, or 4 with STOP) is this adapter's num_categories
+        self.num_actions = 1
         self.num_categories = int(env.num_actions)
         self.max_episode_length = max_episode_length
         self.device = "cpu"
@@ -96,8 +99,9 @@ class NavVecEnv(VecEnv):
 
     # -- stepping -------------------------------------------------------------------------------------------------
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        act = actions.reshape(self.num_envs, -1)[:, 0].round().long().clamp(0, self.num_categories - 1)
-        obs, reward, terminated, truncated, info = self.env.step(act)
+        # rsl-rl's float action column goes to the env as it is: the env's check (tasks.actions) refuses a
+        # non-integer or out-of-range index instead of this adapter rounding or clamping it
+        obs, reward, terminated, truncated, info = self.env.step(actions.reshape(self.num_envs, -1)[:, 0])
         self.last_info = info
         self._obs = self.encode(obs)
         terminated, truncated = terminated.bool().cpu(), truncated.bool().cpu()
