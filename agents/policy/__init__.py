@@ -14,7 +14,7 @@ from .config import PAPER_NETWORK, PAPER_PPO, train_cfg
 from .distribution import CategoricalDistribution
 from .errors import CheckpointMismatch, PolicyError, TrainingDiverged
 from .model import PaperRNNModel
-from .runner import NavRunner, latest_checkpoint, read_checkpoint
+from .runner import NavRunner, latest_checkpoint, read_policy_checkpoint
 from .vecenv import NavVecEnv, encode_observation
 
 __all__ = [
@@ -31,6 +31,6 @@ __all__ = [
     "actor_from_checkpoint",
     "encode_observation",
     "latest_checkpoint",
-    "read_checkpoint",
+    "read_policy_checkpoint",
     "train_cfg",
 ]

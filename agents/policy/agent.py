@@ -10,7 +10,7 @@ from tensordict import TensorDict
 
 from .errors import CheckpointMismatch
 from .model import PaperRNNModel
-from .runner import read_checkpoint
+from .runner import read_policy_checkpoint
 from .schema import actor_kwargs, checked_infos
 from .vecenv import DEFAULT_GOAL_ENCODING, encode_observation
 
@@ -21,7 +21,7 @@ def actor_from_checkpoint(path: str | Path) -> tuple[PaperRNNModel, dict]:
     The config is checked against ``agents.policy.schema`` first: class names come from this package, never
     from the file.
     """
-    data = read_checkpoint(Path(path))
+    data = read_policy_checkpoint(Path(path))
     infos = checked_infos(data.get("infos"), str(path))
     obs = TensorDict({"policy": torch.zeros(1, int(infos["signature"]["obs_dim"]))}, batch_size=[1])
     try:

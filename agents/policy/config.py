@@ -11,6 +11,7 @@ MODEL_CLASS = "agents.policy.model:PaperRNNModel"
 SHARED_ACTOR_CLASS = "agents.policy.shared:SharedTrunkActor"
 VALUE_HEAD_CLASS = "agents.policy.shared:ValueHead"
 SHARED_PPO_CLASS = "agents.policy.shared:SharedTrunkPPO"
+PPO_CLASS = "agents.policy.ppo:GuardedPPO"  # rsl-rl's PPO with the divergence guard (separate actor and critic)
 
 # The paper's network: FC512-tanh, FC256-tanh, LSTM256, heads FC256-tanh, softmax over the actions.
 PAPER_NETWORK: dict[str, Any] = {
@@ -73,7 +74,7 @@ def train_cfg(
     """
     network = {**PAPER_NETWORK, **(network or {})}
     inputs = {**DEFAULT_INPUTS, **(inputs or {})}
-    algorithm = {"class_name": SHARED_PPO_CLASS if shared_trunk else "PPO", **PAPER_PPO, **copy.deepcopy(ppo or {})}
+    algorithm = {"class_name": SHARED_PPO_CLASS if shared_trunk else PPO_CLASS, **PAPER_PPO, **copy.deepcopy(ppo or {})}
     if shared_trunk:
         actor = model_cfg(network, num_categories, inputs=inputs, class_name=SHARED_ACTOR_CLASS)
         critic = {"class_name": VALUE_HEAD_CLASS, "hidden_dims": list(network["head_dims"]), "activation": "tanh",
@@ -89,7 +90,7 @@ def train_cfg(
         "actor": actor,
         "critic": critic,
         "logger": "tensorboard",
-        "check_for_nan": True,
+        "check_for_nan": False,  # the algorithm's own guard (agents.policy.ppo) checks every step and update
         "run_name": run_name,
     }
 

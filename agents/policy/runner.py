@@ -2,13 +2,13 @@
 
 Adds, without changing rsl-rl's loop: checkpoints in their own folder, written atomically and read with
 ``weights_only=True``; the env's training state (curriculum, episode counters) inside each checkpoint; a model
-signature and metadata that a resumed or fine-tuned run must match; and a NaN guard that stops at the first
-diverged update, keeping the last good checkpoint.
+signature and metadata that a resumed or fine-tuned run must match; and ``TrainingDiverged`` at the first
+non-finite step or update that the algorithm's guard (``agents.policy.ppo``) reports, naming the last good
+checkpoint.
 """
 
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from scene_import.atomic import atomic_file
 
 from .config import model_signature
 from .errors import CheckpointMismatch, PolicyError, TrainingDiverged
+from .ppo import GuardedPPO, NonFinite
 from .schema import checked_infos
 
 _CKPT_RE = re.compile(r"^model_(\d+)\.pt$")
@@ -31,7 +32,7 @@ def latest_checkpoint(ckpt_dir: Path) -> Path | None:
     return max(found)[1] if found else None
 
 
-def read_checkpoint(path: Path) -> dict[str, Any]:
+def read_policy_checkpoint(path: Path) -> dict[str, Any]:
     """Load a checkpoint dict with ``weights_only=True`` (never unpickles code)."""
     path = Path(path)
     if not path.is_file():
@@ -60,36 +61,23 @@ class NavRunner(OnPolicyRunner):
         obs_dim = sum(obs[g].shape[-1] for g in self.cfg["obs_groups"]["actor"])
         self.signature = model_signature(self.cfg, obs_dim)
         self.last_checkpoint: Path | None = None
-        self._iteration = self.current_learning_iteration
-        self._raw_update = self.alg.update
-        self.alg.update = self._checked_update  # type: ignore[method-assign]
+        if not isinstance(self.alg, GuardedPPO):
+            raise PolicyError(f"algorithm {type(self.alg).__name__} has no divergence guard: use "
+                              "agents.policy.ppo:GuardedPPO or a subclass as train_cfg['algorithm']['class_name']")
 
     # -- training -------------------------------------------------------------------------------------------------
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
-        """rsl-rl's learning loop; raises TrainingDiverged at the first non-finite loss, weight or observation."""
-        self._iteration = self.current_learning_iteration
+        """rsl-rl's learning loop; raises TrainingDiverged at the first non-finite loss, weight, observation or
+        reward (``agents.policy.ppo.GuardedPPO`` detects it)."""
+        start, done_before = self.current_learning_iteration, self.alg.updates
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
-        except ValueError as exc:
-            if "NaN" not in str(exc):
-                raise
-            self._diverged(f"the environment returned NaN ({exc})")
-
-    def _checked_update(self) -> dict[str, float]:
-        loss = self._raw_update()
-        bad = [k for k, v in loss.items() if v is not None and not math.isfinite(v)]
-        params = list(self.alg.actor.parameters()) + list(self.alg.critic.parameters())
-        if bad or any(not torch.isfinite(p).all() for p in params):
-            what = f"loss {', '.join(bad)}" if bad else "the network weights"
-            self._diverged(f"{what} became NaN/inf in the PPO update")
-        self._iteration += 1
-        return loss
-
-    def _diverged(self, why: str) -> None:
-        last = str(self.last_checkpoint) if self.last_checkpoint else None
-        keep = f"the last good checkpoint is {last}" if last else "no checkpoint was written before it"
-        raise TrainingDiverged(f"training stopped at iteration {self._iteration}: {why}; {keep}",
-                               self._iteration, last)
+        except NonFinite as exc:
+            iteration = start + self.alg.updates - done_before
+            last = str(self.last_checkpoint) if self.last_checkpoint else None
+            keep = f"the last good checkpoint is {last}" if last else "no checkpoint was written before it"
+            raise TrainingDiverged(f"training stopped at iteration {iteration}: {exc}; {keep}",
+                                   iteration, last) from exc
 
     # -- checkpoints ----------------------------------------------------------------------------------------------
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -113,7 +101,7 @@ class NavRunner(OnPolicyRunner):
         """Load a checkpoint. ``resume``: also the optimizer, iteration (continues at iter + 1) and env state;
         otherwise only the actor and critic weights (fine-tuning, e.g. transfer learning)."""
         path = Path(path)
-        data = read_checkpoint(path)
+        data = read_policy_checkpoint(path)
         infos = checked_infos(data.get("infos"), str(path))
         if infos.get("signature") != self.signature:
             raise CheckpointMismatch(f"checkpoint {path} is for another model: it has {infos.get('signature')}, "

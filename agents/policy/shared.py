@@ -15,11 +15,11 @@ from typing import Any
 
 import torch
 import torch.nn as nn
-from rsl_rl.algorithms import PPO
 from rsl_rl.modules import MLP, HiddenState
 from tensordict import TensorDict
 
 from .model import PaperRNNModel
+from .ppo import GuardedPPO
 
 
 def _same_state(a: HiddenState, b: HiddenState) -> bool:
@@ -90,8 +90,9 @@ class ValueHead(nn.Module):
         """The actor's normaliser is the trunk's: nothing of the head's own."""
 
 
-class SharedTrunkPPO(PPO):
-    """rsl-rl PPO with the critic bound to the actor's trunk (see the module docstring)."""
+class SharedTrunkPPO(GuardedPPO):
+    """rsl-rl PPO (with the divergence guard) and the critic bound to the actor's trunk (see the module
+    docstring)."""
 
     def __init__(self, actor: SharedTrunkActor, critic: ValueHead, storage: Any, **kwargs: Any) -> None:
         critic.bind(actor)
