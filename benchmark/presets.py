@@ -1,4 +1,7 @@
-"""Experiment presets for ``benchmark run`` (plain dicts).
+"""Experiment presets for ``benchmark run``: frozen ``ExperimentPreset`` dataclasses, one per size.
+
+A run stores its preset as a plain dict in ``config.json`` (``get_preset``), and ``--resume`` reads that dict back,
+so runs made before the dataclass resume unchanged.
 
 ``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 50 minutes
 on a fresh 2-core machine at 64x64 (VAE, latent cache, 2.5M training steps, evaluation). ``paper``: the paper's
@@ -10,6 +13,7 @@ paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PA
 from __future__ import annotations
 
 import copy
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from scene_import.errors import AstarNavError
@@ -41,8 +45,39 @@ TRAINING_PPO: dict[str, Any] = {"schedule": "fixed", "learning_rate": 3e-4, "ent
 # speed per observation mode on this 2-core machine (the projected wall time).
 OBS_MODES = ("cached", "rendered")
 
-PRESETS: dict[str, dict[str, Any]] = {
-    "smoke": {
+
+@dataclass(frozen=True)
+class ExperimentPreset:
+    """The sizes of one experiment (see the comments above for what each setting does)."""
+
+    sensor: int  # px of the rendered square views (the VAE's width)
+    vae_preset: str  # agents.perception.config.VAE_PRESETS name
+    vae_overrides: dict[str, Any]
+    vae_name: str  # the VAE checkpoint's file name under the scene
+    obs: str  # OBS_MODES
+    lattice_spacing: float  # m between latent-cache nodes
+    train_episodes: int
+    test_episodes: int
+    num_envs: int  # cached training batch
+    rendered_envs: int  # rendered training batch
+    eval_envs: int
+    num_steps_per_env: int
+    budget: int  # env steps
+    save_interval: int
+    curriculum_scale: float
+    steps_per_episode: int
+    expected_sps: dict[str, float]
+    ppo: dict[str, Any]
+    policy_use_mu: bool
+    torch_threads: int | None
+
+    def to_dict(self, name: str) -> dict[str, Any]:
+        """The preset as a run's config.json holds it (a deep copy, with its ``name``)."""
+        return copy.deepcopy(asdict(self)) | {"name": name}
+
+
+EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
+    "smoke": ExperimentPreset(**{
         "sensor": 32,
         "vae_preset": "cpu",
         "vae_overrides": {"iterations": 40, "points": 16, "checkpoint_every": 40, "width": 32},
@@ -63,8 +98,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
-    },
-    "cpu": {
+    }),
+    "cpu": ExperimentPreset(**{
         "sensor": 64,
         "vae_preset": "cpu",
         "vae_overrides": {},
@@ -85,8 +120,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
-    },
-    "paper": {
+    }),
+    "paper": ExperimentPreset(**{
         "sensor": 192,
         "vae_preset": "paper",
         "vae_overrides": {},
@@ -107,12 +142,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": False,
         "torch_threads": None,
-    },
+    }),
 }
 
 
 def get_preset(name: str) -> dict[str, Any]:
-    """A copy of preset ``name``; unknown names list the valid ones."""
-    if name not in PRESETS:
-        raise AstarNavError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
-    return copy.deepcopy(PRESETS[name]) | {"name": name}
+    """Preset ``name`` as the plain dict a run's config.json stores; unknown names list the valid ones."""
+    if name not in EXPERIMENT_PRESETS:
+        raise AstarNavError(f"unknown preset {name!r}; presets: {', '.join(EXPERIMENT_PRESETS)}")
+    return EXPERIMENT_PRESETS[name].to_dict(name)

@@ -26,7 +26,7 @@ from agents.perception import (
     dataset_dir,
     load_views,
     make_config,
-    read_checkpoint,
+    read_vae_checkpoint,
     train_vae,
     vae_path,
 )
@@ -110,7 +110,7 @@ def test_held_out_beats_mean_image(trained):
 def test_checkpoint_grid_and_logs(home, trained):
     _, result = trained
     assert result.checkpoint == vae_path(home, "tiny32") and result.checkpoint.is_file()
-    _, cfg, info = read_checkpoint(result.checkpoint)
+    _, cfg, info = read_vae_checkpoint(result.checkpoint)
     assert cfg.preset == "tiny32" and cfg.scene_sha256 == home.sha256 and info["iteration"] == ITERATIONS
     assert result.grid.is_file() and result.grid.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert any(result.log_dir.glob("events.out.tfevents.*"))
@@ -179,7 +179,7 @@ def test_fine_tune_from_checkpoint(home, trained, tmp_path):
     tuned = train_vae(home, cfg, views=views, init=result.checkpoint, out=tmp_path / "tuned.safetensors",
                       progress=False)
     assert tuned.losses[0] < 0.5 * result.losses[0]  # starts where the other run ended, not from scratch
-    assert read_checkpoint(tuned.checkpoint)[2]["init"] == str(result.checkpoint)
+    assert read_vae_checkpoint(tuned.checkpoint)[2]["init"] == str(result.checkpoint)
 
 
 def test_nan_loss_keeps_last_checkpoint(home, trained, tmp_path):

@@ -7,8 +7,8 @@ Public face::
     z_rgb, z_depth = enc.encode(rgb_uint8_nhw3, depth_m_nhw1)  # (N, Nz) each, sampled z or mu
 """
 
-from .checkpoint import load_model, read_checkpoint, save_checkpoint, vae_path
-from .config import PRESETS, VAEConfig, make_config
+from .checkpoint import load_model, read_vae_checkpoint, save_checkpoint, vae_path
+from .config import VAE_PRESETS, VAEConfig, make_config
 from .dataset import ViewSet, collect, dataset_dir, load_views
 from .encoder import TwinEncoder
 from .errors import CheckpointError, DatasetError, PerceptionError, TrainingError
@@ -16,7 +16,7 @@ from .model import ConvVAE, TwinVAE
 from .train import TrainResult, train_vae
 
 __all__ = [
-    "PRESETS",
+    "VAE_PRESETS",
     "CheckpointError",
     "ConvVAE",
     "DatasetError",
@@ -32,7 +32,7 @@ __all__ = [
     "load_model",
     "load_views",
     "make_config",
-    "read_checkpoint",
+    "read_vae_checkpoint",
     "save_checkpoint",
     "train_vae",
     "vae_path",

@@ -13,7 +13,7 @@ from safetensors.torch import save as st_save
 from scene_import.atomic import atomic_file
 from scene_import.bundle import SceneBundle
 
-from .config import PRESETS, VAEConfig
+from .config import VAE_PRESETS, VAEConfig
 from .errors import CheckpointError
 from .model import TwinVAE
 
@@ -22,7 +22,7 @@ CHECKPOINT_FORMAT = "astarnav-twin-vae/1"
 
 def vae_path(bundle: SceneBundle, preset: str = "cpu", nz: int | None = None) -> Path:
     """Where ``benchmark vae train`` writes a scene's checkpoint (a non-default Nz adds a suffix)."""
-    default_nz = PRESETS.get(preset, PRESETS["cpu"])["nz"]
+    default_nz = VAE_PRESETS.get(preset, VAE_PRESETS["cpu"])["nz"]
     suffix = f"-nz{nz}" if nz is not None and nz != default_nz else ""
     return bundle.path / "vae" / f"{preset}{suffix}.safetensors"
 
@@ -37,7 +37,7 @@ def save_checkpoint(path: Path, model: TwinVAE, info: dict[str, Any] | None = No
         fh.write(data)
 
 
-def read_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], VAEConfig, dict[str, Any]]:
+def read_vae_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], VAEConfig, dict[str, Any]]:
     """(state dict, config, info) of a checkpoint; CheckpointError naming the file if unusable."""
     path = Path(path).expanduser()
     if not path.is_file():
@@ -60,7 +60,7 @@ def read_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], VAEConfi
 
 def load_model(path: str | Path, expect: VAEConfig | None = None) -> tuple[TwinVAE, dict[str, Any]]:
     """A ``TwinVAE`` from a checkpoint; with ``expect``, refuse one of another preset or architecture."""
-    tensors, cfg, info = read_checkpoint(path)
+    tensors, cfg, info = read_vae_checkpoint(path)
     if expect is not None and not cfg.same_architecture(expect):
         raise CheckpointError(
             f"{path}: checkpoint of preset {cfg.preset!r} ({cfg.width}px, channels {list(cfg.channels)}, "

@@ -1,4 +1,5 @@
-"""Twin-VAE presets (plain dicts) and the frozen config recorded in every checkpoint."""
+"""Twin-VAE presets (``VAE_PRESETS``, plain dicts; ``benchmark.presets`` has the experiment presets) and the
+frozen config recorded in every checkpoint."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from .errors import CheckpointError, PerceptionError
 VIEWS_PER_POINT = 36  # 10 degree steps over a full turn
 YAW_STEP_DEG = 10.0
 
-PRESETS: dict[str, dict[str, Any]] = {
+VAE_PRESETS: dict[str, dict[str, Any]] = {
     # the paper: 192x192 input, 4x4 stride-2 convolutions 64 -> 512 channels, Nz 128, 50k iterations,
     # about 2000 points x 36 views
     "paper": {
@@ -124,9 +125,9 @@ def make_config(name: str = "cpu", **overrides: Any) -> VAEConfig:
 
     ``None`` overrides are ignored; overriding ``preset`` names a variant (its checkpoints say so).
     """
-    if name not in PRESETS:
-        raise PerceptionError(f"unknown VAE preset {name!r} (known: {', '.join(PRESETS)})")
-    values = {"preset": name, **PRESETS[name]}
+    if name not in VAE_PRESETS:
+        raise PerceptionError(f"unknown VAE preset {name!r} (known: {', '.join(VAE_PRESETS)})")
+    values = {"preset": name, **VAE_PRESETS[name]}
     unknown = set(overrides) - {f.name for f in fields(VAEConfig)}
     if unknown:
         raise PerceptionError(f"unknown VAE config keys {sorted(unknown)}")
