@@ -6,23 +6,11 @@ import argparse
 import importlib
 import sys
 
+from benchmark.commands.options import common_parser
 from scene_import.errors import AstarNavError
-from scene_import.paths import DEFAULT_DATA_ROOT, ENV_VAR
 
 # verb modules, in the order ``benchmark --help`` lists them
 COMMAND_MODULES = ("run", "study", "scenes", "episodes", "vae", "eval", "submit", "leaderboard", "perf")
-
-
-def common_parser() -> argparse.ArgumentParser:
-    """Options every verb takes."""
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument(
-        "--data-root",
-        default=None,
-        metavar="DIR",
-        help=f"where scenes, runs and the leaderboard live (default: ${ENV_VAR} or {DEFAULT_DATA_ROOT})",
-    )
-    return common
 
 
 def build_parser() -> argparse.ArgumentParser:

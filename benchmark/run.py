@@ -26,37 +26,45 @@ from agents.policy.history import write_history
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
 from benchmark.presets import OBS_MODES, get_preset
-from benchmark.record import record_run, test_episodes_path, write_manifest
+from benchmark.record import TRAJECTORIES, record_run, test_episodes_path, write_manifest
 from benchmark.rundir import check_free, discard_unstarted, open_train_log
 from benchmark.schedule import plan_schedule
-from curricula import CURRICULUM_NAMES, make_curriculum, waypoints_at_test
-from scene_import import SceneBundle, build_procedural
+from curricula import curriculum_names, curriculum_spec, make_curriculum, waypoints_at_test
+from curricula.errors import CurriculumError
+from scene_import import SceneBundle
 from scene_import.atomic import write_json
 from scene_import.errors import AstarNavError
+from scene_import.families import build_family_scene, family_of
 from scene_import.paths import check_name, data_root, scenes_dir
 from scene_import.render_device import require_render_device
 from tasks import load_episodes, make_env, make_episodes, save_episodes
 from tasks.episodes import default_episodes_path
+from tasks.vector import env_class
 
 TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
-RUN_DEFAULTS: dict[str, Any] = {"task": "pointnav", "curriculum": "swp10", "preset": "cpu", "seed": 0}
-_PROCEDURAL = re.compile(r"^(quantico|pleasant)-(\d+)$")
+RUN_DEFAULTS: dict[str, Any] = {"task": "pointnav", "curriculum": "swp10", "preset": "cpu", "seed": 0,
+                                "env_id": "PointNav-v1"}
 
 
-def check_task(task: str, curriculum: str) -> None:
-    """Unknown task or curriculum names list the valid ones."""
+def check_task(task: str, curriculum: str, env_id: str = "PointNav-v1") -> None:
+    """Unknown task, curriculum or env id names list the valid ones; every registered curriculum is accepted."""
     if task not in TASKS:
         raise AstarNavError(f"unknown task {task!r}; tasks: {', '.join(TASKS)}")
-    if curriculum not in CURRICULUM_NAMES:
-        raise AstarNavError(f"unknown curriculum {curriculum!r}; curricula: {', '.join(CURRICULUM_NAMES)}")
+    try:
+        curriculum_spec(curriculum)
+    except CurriculumError:
+        raise AstarNavError(f"unknown curriculum {curriculum!r}; curricula: {', '.join(curriculum_names())}"
+                            ) from None
+    env_class(env_id)
 
 
 def prepare_scene(name: str, root: Path) -> SceneBundle:
-    """Load scene ``name``; a missing procedural home (``quantico-N``, ``pleasant-N``) is built."""
+    """Load scene ``name``; a missing ``<family>-<seed>`` scene of a registered family (``quantico-N``, ...) is
+    built."""
     check_name(name)
-    match = _PROCEDURAL.match(name)
-    if not (scenes_dir(root) / name).is_dir() and match:
-        return build_procedural(match.group(1), int(match.group(2)), data_root=root)
+    fam = family_of(name)
+    if not (scenes_dir(root) / name).is_dir() and fam:
+        return build_family_scene(*fam, data_root=root)
     return SceneBundle.load(name, root)
 
 
@@ -101,7 +109,7 @@ def check_resume_flags(args: Any, cfg: dict[str, Any], root: Path) -> None:
     """``--resume`` continues a run as configured: a flag that contradicts its config.json is refused, named."""
     saved = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "preset": cfg["preset"]["name"],
              "seed": cfg.get("seed"), "scene": cfg.get("scene"), "name": cfg.get("name"),
-             "obs": cfg.get("obs", "rendered")}
+             "obs": cfg.get("obs", "rendered"), "env_id": cfg.get("env_id", RUN_DEFAULTS["env_id"])}
     for key, value in saved.items():
         given = getattr(args, key, None)
         if given is not None and given != value:
@@ -131,7 +139,7 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
             cfg["budget"] = int(args.budget)
         return run_dir, cfg
     opts = {k: v if (v := getattr(args, k, None)) is not None else d for k, d in RUN_DEFAULTS.items()}
-    check_task(opts["task"], opts["curriculum"])
+    check_task(opts["task"], opts["curriculum"], opts["env_id"])
     preset = get_preset(opts["preset"])
     scene = args.scene or TASKS[opts["task"]]
     if opts["task"] == "pointnav_tl" and not args.init:
@@ -140,7 +148,8 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
     run_dir = root / "runs" / check_name(name, "run name")
     check_free(run_dir, name)
     cfg = {"name": name, "task": opts["task"], "curriculum": opts["curriculum"], "scene": scene,
-           "seed": opts["seed"], "budget": int(args.budget or preset["budget"]), "preset": preset,
+           "seed": opts["seed"], "env_id": opts["env_id"], "budget": int(args.budget or preset["budget"]),
+           "preset": preset,
            "obs": obs_mode(args, preset),
            "init": str(resolve_init(args.init, root)) if args.init else None}
     return run_dir, cfg
@@ -168,7 +177,8 @@ def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cac
                                  training_cache(cfg, inputs, rebuild_cache), preset["num_envs"],
                                  goal_provider=inputs.curriculum, seed=seed)
     return make_env(scene=inputs.bundle.name, episodes=inputs.train_path, split="train",
-                    num_envs=preset["rendered_envs"], sensor_width=preset["sensor"], sensor_height=preset["sensor"],
+                    env_id=cfg.get("env_id", RUN_DEFAULTS["env_id"]), num_envs=preset["rendered_envs"],
+                    sensor_width=preset["sensor"], sensor_height=preset["sensor"],
                     goal_provider=inputs.curriculum, data_root=root, seed=seed)
 
 
@@ -283,11 +293,14 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     else:
         waypoints = waypoints_at_test(cfg["curriculum"])  # WP-N agents are tested with their A* waypoints
         eval_env = make_env(scene=bundle.name, episodes=inputs.test_path, split="test", num_envs=preset["eval_envs"],
+                            env_id=cfg.get("env_id", RUN_DEFAULTS["env_id"]),
                             sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root,
                             seed=seed, shuffle=False,
                             goal_provider=make_curriculum(f"wp{waypoints}", bundle.navmap) if waypoints else None)
         n_test = min(preset["test_episodes"], len(eval_env.episodes))
-        result = evaluate(eval_env, PolicyAgent(runner.alg.get_policy(), encoder), n_test, seed=seed)
+        # the saved policy, read as the leaderboard reads it: the same agent whichever evaluates it
+        agent = PolicyAgent.from_checkpoint(runner.last_checkpoint, encoder)
+        result = evaluate(eval_env, agent, n_test, seed=seed, keep_trajectories=TRAJECTORIES)
         eval_env.close()
     title = f"{cfg['task']} {cfg['curriculum']} on {bundle.name} ({preset['name']})"
     plot_training_curve(vec.history, run_dir / "training_curve.png", title)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from benchmark.commands.options import action_parser
 from benchmark.validate import positive_int
 from leaderboard.benchmarks import check_not_benchmark_file
 from scene_import import SceneBundle
@@ -16,8 +17,9 @@ from tasks.snap import SNAP_TOLERANCE
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     parser = sub.add_parser("episodes", parents=[common], help="make PointNav episode files")
+    late = action_parser()  # --data-root before or after the action word
     verbs = parser.add_subparsers(dest="episodes_verb", metavar="ACTION", required=True)
-    make = verbs.add_parser("make", parents=[common], help="sample start/goal episodes for a scene")
+    make = verbs.add_parser("make", parents=[late], help="sample start/goal episodes for a scene")
     make.add_argument("--scene", required=True, help="scene bundle name")
     make.add_argument("--split", choices=SPLITS, default="train", help="episode split (default: train)")
     make.add_argument("-n", "--num", type=positive_int, default=500, help="number of episodes (default: 500)")
@@ -27,7 +29,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     make.add_argument("--overwrite", action="store_true",
                       help="replace an existing file (never a benchmark's pinned held-out file)")
     make.set_defaults(func=make_command)
-    imp = verbs.add_parser("import", parents=[common], help="check a Habitat pointnav_v1 file against a scene")
+    imp = verbs.add_parser("import", parents=[late], help="check a Habitat pointnav_v1 file against a scene")
     imp.add_argument("file", help="Habitat pointnav_v1 .json or .json.gz (y-up positions)")
     imp.add_argument("--scene", required=True, help="scene bundle name")
     imp.add_argument("--split", choices=SPLITS, default="train", help="episode split (default: train)")

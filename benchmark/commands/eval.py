@@ -14,7 +14,7 @@ from leaderboard.video import check_video_dir, write_episode_videos
 from scene_import import SceneBundle
 from scene_import.atomic import write_json
 
-from .submit import add_eval_options, add_target_argument, limits_from
+from .options import add_eval_options, add_target_argument, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -11,7 +11,7 @@ from leaderboard.custom import TEST_EPISODES, add_benchmark
 from leaderboard.ranking import entry_groups
 from leaderboard.store import default_db_path
 
-from .submit import add_db_option
+from .options import action_parser, add_db_option
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -82,15 +82,13 @@ def register_add(p: argparse.ArgumentParser) -> None:
     """``benchmark leaderboard add NAME --scene SCENE [--episodes N --seed S]``."""
     verbs = p.add_subparsers(dest="leaderboard_verb", metavar="ACTION")
     # options the parent parser also has: SUPPRESS keeps a value given before ``add`` from being reset
-    add = verbs.add_parser(
-        "add", help="make a benchmark on a scene (e.g. an imported mesh)", description=add_benchmark.__doc__
-    )
+    add = verbs.add_parser("add", parents=[action_parser()], help="make a benchmark on a scene (e.g. an imported mesh)",
+                           description=add_benchmark.__doc__)
     add.add_argument("name", help="benchmark name (letters, digits, '_', '-', '.')")
     add.add_argument("--scene", required=True, help="scene bundle name (see `benchmark scenes list`)")
     add.add_argument(
         "--episodes", type=int, default=TEST_EPISODES, metavar="N", help=f"test episodes (default {TEST_EPISODES})"
     )
     add.add_argument("--seed", type=int, default=0, help="episode sampling seed (default 0)")
-    add.add_argument("--data-root", default=argparse.SUPPRESS, metavar="DIR", help="as for `benchmark leaderboard`")
-    add.add_argument("--db", default=argparse.SUPPRESS, metavar="FILE", help="as for `benchmark leaderboard`")
+    add_db_option(add, late=True)
     add.set_defaults(func=add_handler)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from benchmark.presets import OBS_MODES, PRESETS
+from benchmark.presets import EXPERIMENT_PRESETS, OBS_MODES
 from benchmark.validate import positive_int
 
 
@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--task", default=None, help="pointnav (default) or pointnav_tl (fine-tune on the "
                    "transfer scene from --init)")
     p.add_argument("--curriculum", default=None, help="pointnav, wpN, swpN, fwp or adaptive (default swp10)")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="experiment size (default cpu)")
+    p.add_argument("--env-id", default=None, metavar="ID",
+                   help="ManiSkill env id of a PointNav task (default PointNav-v1; plugins register more)")
+    p.add_argument("--preset", default=None, choices=sorted(EXPERIMENT_PRESETS), help="experiment size (default cpu)")
     p.add_argument("--budget", type=positive_int, default=None, metavar="STEPS",
                    help="env steps, >= 1 (default: the preset's; with --resume: extend the run to this many)")
     p.add_argument("--seed", type=int, default=None, help="seed (default 0)")

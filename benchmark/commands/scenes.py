@@ -5,28 +5,31 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from benchmark.commands.options import action_parser
 from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.benchmarks import check_scene_replaceable
-from scene_import import SceneBundle, build_procedural, import_mesh, list_scene_names, scenes_dir
+from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir
 from scene_import.errors import AstarNavError
-from scene_import.procedural import FAMILIES
+from scene_import.families import build_family_scene, scene_family_names
 from scene_import.texture import TEXTURE_SIZE
 
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser("scenes", help="build, import, scan, fuse, show and list scene bundles")
+    p = sub.add_parser("scenes", parents=[common], help="build, import, scan, fuse, show and list scene bundles")
     verbs = p.add_subparsers(dest="scenes_verb", metavar="ACTION", required=True)
+    late = action_parser()  # --data-root before or after the action word
 
-    b = verbs.add_parser("build", parents=[common], help="generate a procedural home")
-    b.add_argument("--family", default="quantico", choices=sorted(FAMILIES))
+    b = verbs.add_parser("build", parents=[late], help="generate a procedural home")
+    b.add_argument("--family", default="quantico", choices=scene_family_names(),
+                   help="scene family (default quantico; plugins add more)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--name", default=None, help="bundle name (default: FAMILY-SEED)")
     b.add_argument("--overwrite", action="store_true", help="replace an existing bundle of that name")
     b.set_defaults(func=cmd_build)
 
-    i = verbs.add_parser("import", parents=[common], help="import a .glb/.gltf/.obj/.ply mesh")
+    i = verbs.add_parser("import", parents=[late], help="import a .glb/.gltf/.obj/.ply mesh")
     i.add_argument("mesh")
     i.add_argument("--name", required=True)
     i.add_argument("--up", default="z", choices=["y", "z"], help="the mesh's up axis (habitat/glTF: y)")
@@ -34,7 +37,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     i.add_argument("--overwrite", action="store_true")
     i.set_defaults(func=cmd_import)
 
-    s = verbs.add_parser("scan", parents=[common], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
+    s = verbs.add_parser("scan", parents=[late], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
     s.add_argument("name")
     s.add_argument("--out-name", default=None, help="twin bundle name (default: NAME-scan)")
     s.add_argument("--resolution", type=positive_int, default=128, help="scan image size in pixels")
@@ -43,7 +46,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(func=cmd_scan)
 
-    f = verbs.add_parser("fuse", parents=[common], help="fuse a COLMAP RGB-D folder (sparse/, images/, depth/)")
+    f = verbs.add_parser("fuse", parents=[late], help="fuse a COLMAP RGB-D folder (sparse/, images/, depth/)")
     f.add_argument("colmap_dir")
     f.add_argument("--name", required=True)
     f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
@@ -51,7 +54,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     f.add_argument("--overwrite", action="store_true")
     f.set_defaults(func=cmd_fuse)
 
-    sh = verbs.add_parser("show", parents=[common], help="top-down PNG of a scene's navigable map")
+    sh = verbs.add_parser("show", parents=[late], help="top-down PNG of a scene's navigable map")
     sh.add_argument("name")
     sh.add_argument("--out", default=None, type=new_output_file,
                    help="PNG path (default: NAME-top.png in the current folder)")
@@ -59,7 +62,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                    help="also render RGB and depth views into this PNG")
     sh.set_defaults(func=cmd_show)
 
-    c = verbs.add_parser("compare", parents=[common], help="RGB error of scenes' views against a reference's")
+    c = verbs.add_parser("compare", parents=[late], help="RGB error of scenes' views against a reference's")
     c.add_argument("reference", help="the scene whose poses and views are the reference (e.g. quantico-0)")
     c.add_argument("others", nargs="+", help="scenes to compare with it (e.g. its scanned twin)")
     c.add_argument("--size", type=int, default=64, help="view size in pixels (default 64)")
@@ -67,7 +70,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                    help="also write the views side by side into this PNG")
     c.set_defaults(func=cmd_compare)
 
-    ls = verbs.add_parser("list", parents=[common], help="table of scene bundles")
+    ls = verbs.add_parser("list", parents=[late], help="table of scene bundles")
     ls.set_defaults(func=cmd_list)
 
 
@@ -88,7 +91,7 @@ def guard_overwrite(args: argparse.Namespace, name: str) -> None:
 
 def cmd_build(args: argparse.Namespace) -> int:
     guard_overwrite(args, args.name or f"{args.family}-{args.seed}")
-    print(describe(build_procedural(args.family, args.seed, args.name, args.data_root, args.overwrite)))
+    print(describe(build_family_scene(args.family, args.seed, args.name, args.data_root, args.overwrite)))
     return 0
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from benchmark.presets import PRESETS
+from benchmark.presets import EXPERIMENT_PRESETS
 from benchmark.validate import positive_int
 
 
@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                    help="comma-separated curricula (default pointnav,wp4,swp10,fwp)")
     p.add_argument("--seeds", default=None, metavar="N|LIST", help="a count (3: seeds 0,1,2; the default) or a "
                    "comma-separated list of seeds")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="experiment size (default cpu)")
+    p.add_argument("--preset", default=None, choices=sorted(EXPERIMENT_PRESETS), help="experiment size (default cpu)")
     p.add_argument("--budget", type=positive_int, default=None, metavar="STEPS",
                    help="env steps per run (default: the preset's)")
     p.add_argument("--jobs", type=positive_int, default=1, metavar="N",

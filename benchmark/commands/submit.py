@@ -4,64 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from benchmark.validate import positive_float
-from leaderboard import DEFAULT_BENCHMARK, EvalLimits, benchmark_names, submit
+from leaderboard import submit
 
-
-def add_db_option(p: argparse.ArgumentParser) -> None:
-    """``--db FILE``: the leaderboard database."""
-    p.add_argument(
-        "--db",
-        default=None,
-        metavar="FILE",
-        help="leaderboard database (default <data-root>/leaderboard.sqlite)",
-    )
-
-
-def add_target_argument(p: argparse.ArgumentParser) -> None:
-    """The positional submission: a run folder, a checkpoint or a manifest."""
-    p.add_argument(
-        "target",
-        metavar="RUN_OR_CHECKPOINT",
-        help="a run folder (with manifest.json), a checkpoint (.pt/.safetensors) or a manifest .json",
-    )
-
-
-def add_eval_options(p: argparse.ArgumentParser) -> None:
-    """Options shared by ``submit`` and ``eval``."""
-    p.add_argument(
-        "--benchmark",
-        default=DEFAULT_BENCHMARK,
-        metavar="NAME",
-        help=f"benchmark to play (default {DEFAULT_BENCHMARK}; known: {', '.join(benchmark_names())}; "
-        "`benchmark leaderboard add` makes more)",
-    )
-    p.add_argument(
-        "--manifest",
-        default=None,
-        metavar="JSON",
-        help="manifest of a bare checkpoint (default: X.json beside X.pt)",
-    )
-    add_db_option(p)
-    p.add_argument(
-        "--episode-timeout",
-        type=positive_float,
-        default=EvalLimits.episode_s,
-        metavar="S",
-        help="seconds one episode may take (default %(default)s)",
-    )
-    p.add_argument(
-        "--timeout",
-        type=positive_float,
-        default=EvalLimits.total_s,
-        metavar="S",
-        help="seconds the whole evaluation may take (default %(default)s)",
-    )
-    p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
-
-
-def limits_from(args: argparse.Namespace, **kw) -> EvalLimits:
-    return EvalLimits(episode_s=args.episode_timeout, total_s=args.timeout, **kw)
+from .options import add_eval_options, add_target_argument, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -4,30 +4,30 @@ from __future__ import annotations
 
 import argparse
 
-from agents.perception import PRESETS, collect, make_config, train_vae
+from agents.perception import VAE_PRESETS, collect, make_config, train_vae
 from benchmark.validate import new_output_file
 from scene_import.bundle import SceneBundle
 from scene_import.paths import existing_file
+
+from .options import action_parser
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     vae = sub.add_parser("vae", parents=[common], help="collect views and train the twin VAE of a scene")
     verbs = vae.add_subparsers(dest="vae_verb", metavar="ACTION", required=True)
-    # --data-root after the action too; SUPPRESS keeps a value given before it (`vae --data-root X train`)
-    late = argparse.ArgumentParser(add_help=False)
-    late.add_argument("--data-root", default=argparse.SUPPRESS, metavar="DIR", help="as for `benchmark vae`")
+    late = action_parser()  # --data-root after the action too (`vae --data-root X train` keeps X)
 
     def scene_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scene", required=True, help="scene bundle name (see `benchmark scenes list`)")
-        p.add_argument("--preset", choices=sorted(PRESETS), default="cpu",
+        p.add_argument("--preset", choices=sorted(VAE_PRESETS), default="cpu",
                        help="cpu: 64x64, small encoder (default); paper: 192x192, 64->512 channels")
         p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
     c = verbs.add_parser("collect", parents=[late], help="render 36 views at random navigable points")
     scene_args(c)
     c.add_argument("--points", type=int, default=None,
-                   help=f"points to render (default: cpu {PRESETS['cpu']['points']}, "
-                        f"paper {PRESETS['paper']['points']})")
+                   help=f"points to render (default: cpu {VAE_PRESETS['cpu']['points']}, "
+                        f"paper {VAE_PRESETS['paper']['points']})")
     c.add_argument("--overwrite", action="store_true", help="discard an existing dataset and start again")
     c.set_defaults(func=run_collect)
 

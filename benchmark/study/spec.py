@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmark.presets import get_preset
-from curricula import CURRICULUM_NAMES
+from curricula import CURRICULA, curriculum_names
 from scene_import.atomic import write_json
 from scene_import.errors import AstarNavError
 from scene_import.paths import check_name
@@ -31,10 +31,10 @@ def parse_curricula(text: str) -> tuple[str, ...]:
     """``pointnav,wp4,swp10``: known curriculum names, in order, each once."""
     names = [t.strip().lower() for t in str(text).split(",") if t.strip()]
     if not names:
-        raise StudyError(f"--curricula {text!r}: name at least one curriculum ({', '.join(CURRICULUM_NAMES)})")
-    unknown = [n for n in names if n not in CURRICULUM_NAMES]
+        raise StudyError(f"--curricula {text!r}: name at least one curriculum ({', '.join(curriculum_names())})")
+    unknown = [n for n in names if n not in CURRICULA]  # every registered curriculum, as `benchmark run` takes
     if unknown:
-        raise StudyError(f"--curricula: unknown curriculum {unknown[0]!r}; curricula: {', '.join(CURRICULUM_NAMES)}")
+        raise StudyError(f"--curricula: unknown curriculum {unknown[0]!r}; curricula: {', '.join(curriculum_names())}")
     if len(set(names)) != len(names):
         raise StudyError(f"--curricula {text!r} names a curriculum twice")
     return tuple(names)
