@@ -21,17 +21,19 @@ def code_version() -> str:
         return "astar-nav-bench (source tree)"
 
 
-def benchmark_for(task: str, scene: str) -> str | None:
-    """The leaderboard benchmark a run of ``task`` on ``scene`` counts for (None for custom scenes)."""
+def benchmark_for(task: str, scene: str, env_id: str = "PointNav-v1") -> str | None:
+    """The leaderboard benchmark a run of ``task`` on ``scene`` with ``env_id`` counts for (None for custom scenes
+    and env ids)."""
     name = TASK_BENCHMARKS.get(task)
-    return name if name and get_benchmark(name).scene == scene else None
+    bench = get_benchmark(name) if name else None
+    return name if bench is not None and bench.scene == scene and bench.env_id == env_id else None
 
 
-def test_episodes_path(task: str, scene: str, root: Path) -> Path | None:
+def test_episodes_path(task: str, scene: str, root: Path, env_id: str = "PointNav-v1") -> Path | None:
     """The benchmark's held-out episode file (created and recorded on first use), or None."""
     from leaderboard import prepare_benchmark
 
-    name = benchmark_for(task, scene)
+    name = benchmark_for(task, scene, env_id)
     if name is None:
         return None
     with Store.open(root) as store:
@@ -57,7 +59,7 @@ def write_manifest(run_dir: Path, cfg: dict[str, Any], checkpoint: Path, vae: Pa
 
 def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) -> dict[str, Any] | None:
     """Submit the run and the random / A* oracle baselines on the same ``episodes`` held-out episodes."""
-    bench = benchmark_for(cfg["task"], cfg["scene"])
+    bench = benchmark_for(cfg["task"], cfg["scene"], cfg.get("env_id", "PointNav-v1"))
     if bench is None:
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)

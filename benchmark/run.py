@@ -238,8 +238,9 @@ def prepare_inputs(cfg: dict[str, Any], root: Path, announce: bool = True) -> Ru
         announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
-    test_path = test_episodes_path(cfg["task"], bundle.name, root) or prepare_episodes(
-        bundle, "test", preset["test_episodes"], seed)
+    test_path = test_episodes_path(cfg["task"], bundle.name, root, cfg.get("env_id", RUN_DEFAULTS["env_id"])) or (
+        prepare_episodes(
+        bundle, "test", preset["test_episodes"], seed))
     vae_file, encoder = prepare_vae(bundle, preset)
     cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
                test_episodes=str(test_path))

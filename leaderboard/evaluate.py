@@ -81,6 +81,8 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
 
 
 def _play(conn: Any, job: dict[str, Any]) -> None:
+    import importlib
+
     import torch
 
     from agents.evaluate import play_episodes
@@ -90,6 +92,8 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
     torch.set_num_threads(1)
     m = job["manifest"]
     try:
+        for module in job["imports"]:  # the modules that registered the env id (a spawned child starts bare)
+            importlib.import_module(module)
         env = resolve(job["env_factory"])(
             scene=job["scene"],
             episodes=job["episodes_path"],
@@ -130,13 +134,17 @@ def evaluate(
     sub: Submission, prepared: PreparedBenchmark, limits: EvalLimits = EvalLimits(), seed: int = 0
 ) -> EvalResult:
     """Evaluate a submission on a benchmark in a spawned child process; never raises for agent faults."""
+    from tasks.vector import env_class
+
     kind = get_kind(sub.manifest.agent_kind)
+    env_module = env_class(prepared.bench.env_id).__module__  # an unknown env id is refused here, named
     n = prepared.n_episodes if limits.max_episodes is None else min(prepared.n_episodes, limits.max_episodes)
     job = {
         "env_factory": prepared.bench.env_factory,
         "agent_factory": kind.factory,
         "obs_mode": "rgb+depth" if kind.visual else "state_dict",  # pointgoal and heading only: no rendering
         "env_id": prepared.bench.env_id,
+        "imports": [env_module],
         "scene": prepared.bench.scene,
         "episodes_path": str(prepared.episodes_path),
         "split": prepared.bench.split,

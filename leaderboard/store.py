@@ -31,6 +31,7 @@ METRICS = (
     "collisions",
     "geodesic_distance",
 )
+NOT_STORED = ("episode_index", "idx", "submission_id")  # numeric episode keys that are not metrics
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL);
@@ -48,6 +49,9 @@ CREATE TABLE IF NOT EXISTS episodes (
     submission_id INTEGER NOT NULL REFERENCES submissions(id) ON DELETE CASCADE,
     idx INTEGER NOT NULL, episode_id TEXT, {", ".join(f"{m} REAL NOT NULL" for m in METRICS)},
     PRIMARY KEY (submission_id, idx));
+CREATE TABLE IF NOT EXISTS episode_metrics (
+    submission_id INTEGER NOT NULL REFERENCES submissions(id) ON DELETE CASCADE,
+    idx INTEGER NOT NULL, name TEXT NOT NULL, value REAL NOT NULL, PRIMARY KEY (submission_id, idx, name));
 CREATE TABLE IF NOT EXISTS trajectories (
     submission_id INTEGER NOT NULL REFERENCES submissions(id) ON DELETE CASCADE,
     idx INTEGER NOT NULL, data TEXT NOT NULL, PRIMARY KEY (submission_id, idx));
@@ -56,6 +60,12 @@ CREATE TABLE IF NOT EXISTS failures (
     benchmark TEXT NOT NULL, reason TEXT NOT NULL, detail TEXT NOT NULL, manifest TEXT NOT NULL,
     created TEXT NOT NULL);
 """
+
+
+def extra_metrics(episode: dict[str, Any]) -> dict[str, float]:
+    """An episode's numeric results beyond the ``METRICS`` columns (those of metric plugins)."""
+    return {k: float(v) for k, v in episode.items() if k not in METRICS and k not in NOT_STORED
+            and isinstance(v, int | float) and not isinstance(v, bool)}
 
 
 def default_db_path(root: str | Path | None = None) -> Path:
@@ -268,6 +278,10 @@ class Store:
                     for i, e in enumerate(episodes)
                 ],
             )
+            cur.executemany(  # metrics that plugins add (tasks.metric_plugins): one row per episode and name
+                "INSERT INTO episode_metrics VALUES (?, ?, ?, ?)",
+                [(sid, i, k, float(v)) for i, e in enumerate(episodes) for k, v in extra_metrics(e).items()],
+            )
             cur.executemany(
                 "INSERT INTO trajectories VALUES (?, ?, ?)",
                 [(sid, i, json.dumps(t)) for i, t in enumerate(trajectories)],
@@ -281,10 +295,20 @@ class Store:
         return [_submission(r) for r in self.conn.execute(q + " ORDER BY id", args)]
 
     def episodes(self, submission_id: int) -> list[dict[str, Any]]:
-        rows = self.conn.execute(
+        """Per-episode rows in order, with the plugin metrics recorded for them."""
+        rows = [dict(r) for r in self.conn.execute(
             "SELECT * FROM episodes WHERE submission_id = ? ORDER BY idx", (submission_id,)
-        )
-        return [dict(r) for r in rows]
+        )]
+        try:
+            extra = self.conn.execute(
+                "SELECT idx, name, value FROM episode_metrics WHERE submission_id = ?", (submission_id,)
+            ).fetchall()
+        except sqlite3.OperationalError:  # a database made before plugin metrics, opened read-only
+            extra = []
+        by_idx = {r["idx"]: r for r in rows}
+        for idx, name, value in extra:
+            by_idx[idx][name] = value
+        return rows
 
     def trajectories(self, submission_id: int) -> list[dict[str, Any]]:
         rows = self.conn.execute(

@@ -18,12 +18,11 @@ from . import metrics
 from .episodes import Episode
 from .goal_fields import GoalFieldCache
 from .goals import GoalProvider, checked_goal_sequence
+from .metric_plugins import plugin_metrics
 from .motion import STOP, FieldStack, TorchNavMap, move
 
 SLACK_REWARD = -0.01
 SUCCESS_REWARD = 10.0
-EVAL_KEYS = ("success", "fail", "spl", "softspl", "distance_to_goal", "path_length", "collisions",
-             "geodesic_distance", "goal_index", "episode_index", "positions", "yaw")
 
 
 class NavCore:
@@ -102,11 +101,11 @@ class NavCore:
         return torch.stack([rho, phi], dim=-1), self.yaw[:, None].clone()
 
     def evaluation(self) -> dict[str, torch.Tensor]:
-        """habitat-lab metrics of the current state, fresh tensors (N,) (positions (N, 2))."""
+        """habitat-lab metrics of the current state and the plugin metrics, fresh tensors (N,) (positions (N, 2))."""
         success = self.success
         s = success.float()
         fail = self.stopped & ~success if self.stop_action else torch.zeros_like(success)
-        return {
+        out = {
             "success": success.clone(), "fail": fail,
             "spl": metrics.spl(s, self.d0, self.path), "softspl": metrics.softspl(self.d_final, self.d0, self.path),
             "distance_to_goal": self.d_final.clone(), "path_length": self.path.clone(),
@@ -114,6 +113,8 @@ class NavCore:
             "goal_index": self.goal_idx.clone(), "episode_index": self.episode_idx.clone(),
             "positions": self.pos.clone(), "yaw": self.yaw.clone(),
         }
+        out.update(plugin_metrics(out))  # metrics registered by plugins (tasks.metric_plugins)
+        return out
 
     # ---------------------------------------------------------------- state round trip
     STATE_KEYS = ("pos", "yaw", "d0", "prev_d", "d_final", "path", "collisions", "reward", "goal_idx", "n_goals",

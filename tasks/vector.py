@@ -18,6 +18,7 @@ from .actions import check_actions
 from .episode_order import EpisodeOrder
 from .errors import TaskError
 from .goals import GoalProvider
+from .metric_plugins import plugin_metric_names
 from .pointnav_env import MAX_EPISODE_STEPS, PointNavEnv, resolve_episodes
 
 METRIC_KEYS = ("success", "spl", "softspl", "distance_to_goal", "path_length", "collisions",
@@ -117,14 +118,15 @@ class PointNavVecEnv:
             trunc_l.append(trunc)
             info_l.append(info)
         obs_l = [env.read_pictures(o) for env, o in zip(self.envs, obs_l, strict=True)]
-        info = _cat(info_l, STEP_INFO_KEYS)
+        extra = plugin_metric_names()
+        info = _cat(info_l, STEP_INFO_KEYS + extra)
         done = info["done"]
         out_info = {"positions": info["positions"], "yaw": info["yaw"],
                     "next_positions": info["next_positions"], "next_yaw": info["next_yaw"],
                     "episode_index": info["next_episode_index"],
                     "done_mask": done, "goal_index": info["goal_index"]}
         if bool(done.any()):
-            out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, "steps", "episode_index")}
+            out_info["episode"] = {k: info[k].float() for k in (*METRIC_KEYS, *extra, "steps", "episode_index")}
         if len(self.envs) == 1:
             return obs_l[0], rew_l[0].float(), term_l[0], trunc_l[0], out_info
         return _cat(obs_l), torch.cat(rew_l).float(), torch.cat(term_l), torch.cat(trunc_l), out_info

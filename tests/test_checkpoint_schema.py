@@ -12,12 +12,12 @@ from pathlib import Path
 import pytest
 import torch
 
+from agents.evaluate import checked_action
 from agents.policy import CheckpointMismatch, PolicyAgent, actor_from_checkpoint
 from agents.policy.config import DEFAULT_INPUTS, PAPER_NETWORK, model_cfg
 from agents.policy.schema import ACTOR_SCHEMA, DISTRIBUTION_SCHEMA
 from benchmark.cli import main as cli_main
 from leaderboard import BenchmarkDef, Manifest, Store, SubmissionRefused, load_submission, register_benchmark_def
-from leaderboard.evaluate import check_action
 from tests.policy_fixtures import policy_checkpoint
 
 BENCH = BenchmarkDef("schema-test-v1", "quantico-0", "quantico", 0, n_episodes=2, episode_seed=7)
@@ -104,7 +104,7 @@ def test_nan_weights_make_the_agent_emit_nan(tmp_path):
     action = agent.act(obs)
     assert torch.isnan(action).all()
     with pytest.raises(Exception, match="NaN action"):
-        check_action(action, 1, 3)
+        checked_action(action, 1, 3)
 
 
 def test_cli_eval_and_submit_refuse_foreign_class_before_building(tmp_path, capsys):

@@ -256,9 +256,9 @@ def test_state_of_another_curriculum_or_setting_is_refused(tiny_nav: NavMap) -> 
     ("name", "kw", "words"),
     [
         ("swp", {}, "known curricula: pointnav, wp2"),
-        ("wp0", {}, "outside 1..10"),
-        ("wp11", {}, "outside 1..10"),
-        ("swp12", {}, "outside 1..10"),
+        ("wp0", {}, "unknown curriculum 'wp0'"),
+        ("wp11", {}, "unknown curriculum 'wp11'"),
+        ("swp12", {}, "unknown curriculum 'swp12'"),
         ("fwp", {"start": 0.0}, r"outside \(0, 1\]"),
         ("fwp", {"start": 1.5}, r"outside \(0, 1\]"),
         ("swp10", {"scale": -0.5}, "must be a positive number"),

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import torch
 
+from agents.evaluate import checked_action
 from benchmark.cli import main as cli_main
 from leaderboard import (
     BenchmarkDef,
@@ -32,7 +33,6 @@ from leaderboard import (
     register_kind,
     submit,
 )
-from leaderboard.evaluate import check_action
 from scene_import import DistanceField, SceneBundle
 from tasks.episodes import load_episodes, make_episodes
 
@@ -256,7 +256,7 @@ def test_two_concurrent_submit_processes_both_land(root):
 
 
 def test_invalid_actions_are_named():
-    ok = check_action(torch.tensor([2.0]), 1, 3)
+    ok = checked_action(torch.tensor([2.0]), 1, 3)
     assert ok.dtype == torch.long and ok.tolist() == [2]
     cases = [
         (torch.tensor([float("nan")]), "NaN action"),
@@ -268,7 +268,7 @@ def test_invalid_actions_are_named():
     ]
     for action, msg in cases:
         with pytest.raises(Exception, match=msg):
-            check_action(action, 1, 3)
+            checked_action(action, 1, 3)
 
 
 def test_cli_leaderboard_table_and_site(root, tmp_path, capsys, monkeypatch):

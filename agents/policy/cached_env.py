@@ -22,6 +22,7 @@ from tasks.actions import check_actions
 from tasks.episode_order import EpisodeOrder
 from tasks.errors import TaskError
 from tasks.goals import FinalGoalProvider
+from tasks.metric_plugins import plugin_metric_names
 from tasks.nav_core import NavCore
 from tasks.pointnav_env import MAX_EPISODE_STEPS
 from tasks.vector import METRIC_KEYS
@@ -87,7 +88,7 @@ class CachedPointNavEnv:
                                 "goal_index": core.goal_idx.clone()}
         if bool(done.any()):  # the habitat-lab metrics only when some episode ended
             ev = core.evaluation()
-            info["episode"] = {k: ev[k].float() for k in METRIC_KEYS}
+            info["episode"] = {k: ev[k].float() for k in (*METRIC_KEYS, *plugin_metric_names())}
             info["episode"].update(steps=self.steps.clone(), episode_index=ev["episode_index"].float())
             self._begin(torch.nonzero(done).reshape(-1).tolist())
         info["next_positions"] = self.core.pos.clone()

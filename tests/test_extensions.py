@@ -1,0 +1,198 @@
+"""Extension points used from outside the packages: this module registers a curriculum, an agent kind, an env
+id and a metric (no edit to the packages) and plays them through ``benchmark run``, ``benchmark eval`` and
+``benchmark submit``.
+
+The run's own evaluation and the leaderboard's (its sandboxed child) are the same loop: on the same checkpoint
+and episodes they give identical per-episode results. Real rendering everywhere (32x32, the smoke preset).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from mani_skill.utils.registration import REGISTERED_ENVS, register_env
+
+from benchmark.cli import main as cli_main
+from curricula import Curriculum, CurriculumError, curriculum_names, make_curriculum, register_curriculum
+from leaderboard import BenchmarkDef, Manifest, Store, register_benchmark_def
+from leaderboard.registry import get_kind, register_agent_kind
+from leaderboard.store import METRICS
+from scene_import import build_procedural
+from tasks import PointNavEnv, TaskError, make_env, make_episodes
+from tasks.metric_plugins import register_metric
+from tasks.pointnav_env import MAX_EPISODE_STEPS
+from tasks.vector import pointnav_env_ids
+
+SIZE = 32
+
+
+# ------------------------------------------------------------------------------------------ the extensions
+@register_curriculum("midpoint-test")
+class MidpointCurriculum(Curriculum):
+    """One A* waypoint halfway along the path, then the goal, in every episode."""
+
+    name = "midpoint-test"
+
+    def n_waypoints(self) -> int:
+        return 2
+
+
+@register_env("ExtNav-v1", max_episode_steps=MAX_EPISODE_STEPS)
+class ExtNavEnv(PointNavEnv):
+    """**Task Description:**
+    ``PointNav-v1`` registered by a test module, to show that a new env id reaches ``make_env`` and the benchmarks.
+
+    **Randomizations:**
+    - as ``PointNav-v1``
+
+    **Success Conditions:**
+    - as ``PointNav-v1``
+    """
+
+
+class TurnThenWalk:
+    """Blind: turns towards the goal it reads from ``pointgoal``, walks when facing it."""
+
+    def act(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        phi = obs["pointgoal"][:, 1]
+        turn = torch.where(phi > 0, 1, 2)
+        return torch.where(phi.abs() < math.radians(6), torch.zeros_like(turn), turn).long()
+
+    def reset(self, done_mask: torch.Tensor | None = None) -> None:
+        """Stateless."""
+
+
+@register_metric("excess_path_test")
+def excess_path(ev: dict[str, torch.Tensor]) -> torch.Tensor:
+    """Meters walked beyond the geodesic start-goal distance."""
+    return ev["path_length"] - ev["geodesic_distance"]
+
+
+@register_agent_kind("turn-then-walk-test", visual=False, seeded=False)
+def turn_then_walk(env, manifest, ctx):
+    return TurnThenWalk()
+
+
+BENCH = BenchmarkDef("ext-test-v1", "quantico-0", "quantico", 0, n_episodes=2, split="test", env_id="ExtNav-v1")
+
+
+# ------------------------------------------------------------------------------------------ fast checks
+def test_registered_extensions_are_listed_and_built(tmp_path):
+    bundle = build_procedural("quantico", 0, data_root=tmp_path)
+    assert "midpoint-test" in curriculum_names()
+    cur = make_curriculum("midpoint-test", bundle.navmap)
+    ep = make_episodes(bundle, "val", 1, seed=0)[0]
+    assert len(cur.goal_sequence(ep.start_xy, ep.goal_xy)) == 2
+    assert get_kind("turn-then-walk-test").visual is False
+    assert "ExtNav-v1" in pointnav_env_ids() and "PointNav-v1" in pointnav_env_ids()
+    with pytest.raises(TaskError, match="unknown env id 'Nope-v1'"):
+        make_env(scene=bundle.name, data_root=tmp_path, env_id="Nope-v1")
+    other = next(uid for uid in REGISTERED_ENVS if uid not in pointnav_env_ids())  # ManiSkill's own tasks
+    with pytest.raises(TaskError, match="not a PointNav task"):
+        make_env(scene=bundle.name, data_root=tmp_path, env_id=other)
+
+
+def test_only_unknown_options_are_user_errors(tmp_path):
+    bundle = build_procedural("quantico", 0, data_root=tmp_path)
+
+    @register_curriculum("buggy-test", replace=True)
+    def buggy(navmap, scale=1.0):
+        return len(None)  # a bug inside the builder: a TypeError that must not become a user error
+
+    with pytest.raises(CurriculumError, match="unexpected keyword argument 'window'"):
+        make_curriculum("buggy-test", bundle.navmap, window=3)
+    with pytest.raises(TypeError, match="NoneType"):
+        make_curriculum("buggy-test", bundle.navmap)
+
+
+def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
+    """(path, tensor) leaves of nested tuples and dicts of tensors."""
+    if isinstance(tree, torch.Tensor):
+        return [(key, tree)]
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree)
+    return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
+
+
+@pytest.mark.parametrize("env_id", pointnav_env_ids())
+def test_state_round_trip_gives_identical_observations(tmp_path_factory, env_id):
+    """get_state_dict, steps, set_state_dict, the same steps: identical observations (rendered), for every id."""
+    root = tmp_path_factory.mktemp(env_id)
+    bundle = build_procedural("quantico", 0, data_root=root)
+    episodes = make_episodes(bundle, "val", 2, seed=0)
+    env = make_env(scene=bundle.name, episodes=episodes, split="val", data_root=root, sensor_width=SIZE,
+                   sensor_height=SIZE, env_id=env_id)
+    inner = env.envs[0]
+    assert type(inner).__name__ != "PointNavEnv" or env_id == "PointNav-v1"
+    env.reset(seed=0)
+    rng = np.random.default_rng(1)
+    actions = [torch.tensor([0 if rng.random() < 0.7 else int(rng.integers(1, 3))]) for _ in range(16)]
+    for a in actions[:6]:
+        env.step(a)
+    state = inner.get_state_dict()
+    runs = [[], []]
+    for run in runs:
+        inner.set_state_dict(state)
+        for a in actions[6:]:
+            obs, *_ = inner.step(a)
+            run.append(tensors(obs))
+    env.close()
+    for a, b in zip(*runs, strict=True):
+        assert [k for k, _ in a] == [k for k, _ in b] and {"/rgb", "/depth", "/pointgoal"} <= {k for k, _ in a}
+        assert all(torch.equal(x, y) for (_, x), (_, y) in zip(a, b, strict=True))
+    assert any(not torch.equal(x, y) for (_, x), (_, y) in zip(runs[0][0], runs[0][-1], strict=True))  # it moved
+
+
+# ------------------------------------------------------------------------------------------ end to end
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """``benchmark run --preset smoke`` with the test curriculum on the test env id (evaluated in process)."""
+    root = tmp_path_factory.mktemp("ext")
+    argv = ["run", "--preset", "smoke", "--curriculum", "midpoint-test", "--env-id", "ExtNav-v1",
+            "--name", "ext", "--data-root", str(root)]
+    assert cli_main(argv) == 0
+    register_benchmark_def(BENCH)  # its held-out file is the run's test file: <scene>/episodes/test.json.gz
+    return root / "runs" / "ext"
+
+
+def common(run_dir: Path) -> list[str]:
+    return ["--benchmark", BENCH.name, "--data-root", str(run_dir.parent.parent)]
+
+
+@pytest.mark.slow
+def test_run_eval_and_submit_agree_episode_for_episode(run_dir, tmp_path):
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    cfg = json.loads((run_dir / "config.json").read_text())
+    assert cfg["env_id"] == "ExtNav-v1" and cfg["curriculum"] == "midpoint-test"
+    assert metrics["leaderboard"] is None and metrics["train"]["curriculum"]["curriculum"] == "midpoint-test"
+    own = metrics["test_episodes"]
+    assert len(own) == 2 and [e["episode_index"] for e in own] == [0.0, 1.0]
+
+    out = tmp_path / "eval.json"
+    assert cli_main(["eval", str(run_dir), *common(run_dir), "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["episodes"] == own
+
+    assert cli_main(["submit", str(run_dir), "--name", "ext-policy", "--videos", "0", *common(run_dir)]) == 0
+    with Store.open(run_dir.parent.parent) as store:
+        sid = next(s["id"] for s in store.submissions(BENCH.name) if s["name"] == "ext-policy")
+        rows = store.episodes(sid)
+    stored = [*METRICS, "excess_path_test"]  # the plugin metric is recorded too
+    assert [{m: r[m] for m in stored} for r in rows] == [{m: e[m] for m in stored} for e in own]
+    assert own[0]["excess_path_test"] == pytest.approx(own[0]["path_length"] - own[0]["geodesic_distance"])
+
+
+@pytest.mark.slow
+def test_a_registered_agent_kind_is_evaluated_and_ranked(run_dir, tmp_path, capsys):
+    folder = tmp_path / "walker"
+    folder.mkdir()
+    Manifest(agent_kind="turn-then-walk-test", sensor_width=SIZE, sensor_height=SIZE).save(folder / "manifest.json")
+    out = tmp_path / "walker.json"
+    assert cli_main(["eval", str(folder), *common(run_dir), "--json", str(out)]) == 0
+    played = json.loads(out.read_text())["episodes"]
+    assert len(played) == 2 and all(e["path_length"] > 0 for e in played)
+    assert cli_main(["submit", str(folder), "--name", "walker", "--videos", "0", *common(run_dir)]) == 0
+    assert "walker: ranked on ext-test-v1" in capsys.readouterr().out
