@@ -25,13 +25,8 @@ from scene_import.errors import AstarNavError
 TRAINING_PPO: dict[str, Any] = {"schedule": "fixed", "learning_rate": 3e-4, "entropy_coef": 0.03}
 
 # Policy inputs (every preset, from agents.policy defaults; not in the paper): the pointgoal as (rho, cos phi,
-# sin phi) (NavVecEnv ``goal_encoding="cos_sin"``, as Habitat's baselines feed it) and the goal block embedded by
-# its own Linear(4, 32)-tanh next to the latents (``agents.policy.config.DEFAULT_INPUTS``). Measured with the smoke
-# PPO settings, 4 envs x 32 steps, 20k steps on 1-4 m episodes at 32 px, random-init VAE mu latents, greedy
-# success on 16 held-out episodes (random 0.06): raw (rho, phi) 0.00; cos/sin 0.81 (seed 0), 0.62 (seed 1: train
-# success 0 until 8k steps); cos/sin + latent groups scaled 1/sqrt(Nz) 0.88 (seed 0), 0.25 (seed 1, train 0.6);
-# cos/sin + goal embedding 0.62 / 0.88 / 0.69 (seeds 0 / 1 / 2), learning from the first 5k steps with each seed;
-# the same with 8 envs x 128 steps (20 updates in 20k steps): train 0.55 but greedy 0.00.
+# sin phi) and the goal block embedded by its own Linear(4, 32)-tanh next to the latents
+# (``agents.policy.config.DEFAULT_INPUTS``); the measurements that chose them: docs/measurements.md.
 
 # ``policy_use_mu``: the policy reads the VAE posterior mean. Sampled z (the paper) adds fresh N(0, sigma) noise
 # to every latent at every step; with the short cpu-size VAE trainings most dims have sigma ~ 1, so 256 of the

@@ -45,10 +45,8 @@ VAE_PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
-# Loss per image = summed L2 over pixels + kl_weight * KL. With kl_weight 1 the KL term wins on these scenes
-# (plain walls: a blurry mean view is cheap) and the latents collapse to a few nats; a smaller weight keeps
-# them informative (quantico-0, 200 iterations: held-out RGB MSE 0.0086 at 0.05, 0.0064 at 0.02; mean image
-# 0.0131). It scales with the pixel count so that the balance per pixel stays the same.
+# Loss per image = summed L2 over pixels + kl_weight * KL; a kl_weight below 1 keeps the latents informative
+# (measurements: docs/measurements.md). It scales with the pixel count so that the balance per pixel stays the same.
 ARCH_KEYS = ("width", "channels", "nz")
 
 
