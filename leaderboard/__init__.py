@@ -18,7 +18,7 @@ from .benchmarks import (
 from .errors import LeaderboardError, StoreError, SubmissionRefused
 from .evaluate import EvalLimits, EvalResult, evaluate
 from .ranking import Entry, Estimate, confidence_interval, leaderboard, rank_entries, rich_table
-from .registry import agent_kinds, register_kind
+from .registry import agent_kinds, register_agent_kind, register_kind
 from .site import build_site
 from .store import Store, default_db_path
 from .submission import Manifest, Submission, load_submission, load_weights
@@ -52,6 +52,7 @@ __all__ = [
     "load_weights",
     "prepare_benchmark",
     "rank_entries",
+    "register_agent_kind",
     "register_benchmark_def",
     "register_kind",
     "rich_table",

@@ -3,18 +3,21 @@
 Public face::
 
     from tasks import make_env, GoalProvider, FinalGoalProvider, make_episodes, load_episodes, save_episodes
+    from tasks import pointnav_env_ids, check_actions, register_metric   # env ids, the action check, metrics
 """
 
 from scene_import.render_device import configure_vulkan
 
 configure_vulkan()  # before sapien is first imported
 
+from .actions import InvalidAction, check_actions  # noqa: E402
 from .episodes import Episode, load_episodes, make_episodes, save_episodes  # noqa: E402
 from .errors import TaskError  # noqa: E402
 from .goals import FinalGoalProvider, GoalProvider  # noqa: E402
+from .metric_plugins import register_metric  # noqa: E402
 from .motion import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT  # noqa: E402
 from .pointnav_env import PointNavEnv, PointNavTLEnv  # noqa: E402
-from .vector import PointNavVecEnv, make_env  # noqa: E402
+from .vector import PointNavVecEnv, env_class, make_env, pointnav_env_ids  # noqa: E402
 
 __all__ = [
     "MOVE_FORWARD",
@@ -24,12 +27,17 @@ __all__ = [
     "Episode",
     "FinalGoalProvider",
     "GoalProvider",
+    "InvalidAction",
     "PointNavEnv",
     "PointNavTLEnv",
     "PointNavVecEnv",
     "TaskError",
+    "check_actions",
+    "env_class",
     "load_episodes",
     "make_env",
     "make_episodes",
+    "pointnav_env_ids",
+    "register_metric",
     "save_episodes",
 ]

@@ -274,7 +274,8 @@ def test_bad_curriculum_input(tiny_nav: NavMap, name: str, kw: dict, words: str)
 
 
 def test_every_listed_name_builds(tiny_nav: NavMap) -> None:
-    assert len(CURRICULUM_NAMES) == 21
+    built_in = ("pointnav", *(f"wp{n}" for n in range(2, 11)), *(f"swp{n}" for n in range(2, 11)), "fwp", "adaptive")
+    assert CURRICULUM_NAMES[:21] == built_in  # then those registered by plugins (and test modules)
     for name in CURRICULUM_NAMES:
         assert make_curriculum(name, tiny_nav).stage_info()["curriculum"] == name
 

@@ -18,6 +18,7 @@ import torch
 from mani_skill.utils.registration import REGISTERED_ENVS, register_env
 
 from benchmark.cli import main as cli_main
+from benchmark.run import check_task
 from curricula import Curriculum, CurriculumError, curriculum_names, make_curriculum, register_curriculum
 from leaderboard import BenchmarkDef, Manifest, Store, register_benchmark_def
 from leaderboard.registry import get_kind, register_agent_kind
@@ -88,6 +89,8 @@ def test_registered_extensions_are_listed_and_built(tmp_path):
     cur = make_curriculum("midpoint-test", bundle.navmap)
     ep = make_episodes(bundle, "val", 1, seed=0)[0]
     assert len(cur.goal_sequence(ep.start_xy, ep.goal_xy)) == 2
+    check_task("pointnav", "midpoint-test", "ExtNav-v1")  # benchmark run takes every registered curriculum
+    check_task("pointnav", "wp1")  # make_curriculum takes it (WP-1 is PointNav), so run does too
     assert get_kind("turn-then-walk-test").visual is False
     assert "ExtNav-v1" in pointnav_env_ids() and "PointNav-v1" in pointnav_env_ids()
     with pytest.raises(TaskError, match="unknown env id 'Nope-v1'"):
@@ -100,7 +103,7 @@ def test_registered_extensions_are_listed_and_built(tmp_path):
 def test_only_unknown_options_are_user_errors(tmp_path):
     bundle = build_procedural("quantico", 0, data_root=tmp_path)
 
-    @register_curriculum("buggy-test", replace=True)
+    @register_curriculum("buggy-test", listed=False, replace=True)
     def buggy(navmap, scale=1.0):
         return len(None)  # a bug inside the builder: a TypeError that must not become a user error
 
