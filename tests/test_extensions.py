@@ -83,8 +83,14 @@ BENCH = BenchmarkDef("ext-test-v1", "quantico-0", "quantico", 0, n_episodes=2, s
 
 
 # ------------------------------------------------------------------------------------------ fast checks
-def test_registered_extensions_are_listed_and_built(tmp_path):
-    bundle = build_procedural("quantico", 0, data_root=tmp_path)
+@pytest.fixture(scope="module")
+def home(tmp_path_factory):
+    root = tmp_path_factory.mktemp("home")
+    return root, build_procedural("quantico", 0, data_root=root)
+
+
+def test_registered_extensions_are_listed_and_built(home):
+    tmp_path, bundle = home
     assert "midpoint-test" in curriculum_names()
     cur = make_curriculum("midpoint-test", bundle.navmap)
     ep = make_episodes(bundle, "val", 1, seed=0)[0]
@@ -100,8 +106,8 @@ def test_registered_extensions_are_listed_and_built(tmp_path):
         make_env(scene=bundle.name, data_root=tmp_path, env_id=other)
 
 
-def test_only_unknown_options_are_user_errors(tmp_path):
-    bundle = build_procedural("quantico", 0, data_root=tmp_path)
+def test_only_unknown_options_are_user_errors(home):
+    bundle = home[1]
 
     @register_curriculum("buggy-test", listed=False, replace=True)
     def buggy(navmap, scale=1.0):
@@ -113,19 +119,10 @@ def test_only_unknown_options_are_user_errors(tmp_path):
         make_curriculum("buggy-test", bundle.navmap)
 
 
-def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
-    """(path, tensor) leaves of nested tuples and dicts of tensors."""
-    if isinstance(tree, torch.Tensor):
-        return [(key, tree)]
-    items = tree.items() if isinstance(tree, dict) else enumerate(tree)
-    return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
-
-
 @pytest.mark.parametrize("env_id", pointnav_env_ids())
-def test_state_round_trip_gives_identical_observations(tmp_path_factory, env_id):
+def test_state_round_trip_gives_identical_observations(home, env_id):
     """get_state_dict, steps, set_state_dict, the same steps: identical observations (rendered), for every id."""
-    root = tmp_path_factory.mktemp(env_id)
-    bundle = build_procedural("quantico", 0, data_root=root)
+    root, bundle = home
     episodes = make_episodes(bundle, "val", 2, seed=0)
     env = make_env(scene=bundle.name, episodes=episodes, split="val", data_root=root, sensor_width=SIZE,
                    sensor_height=SIZE, env_id=env_id)
@@ -142,12 +139,12 @@ def test_state_round_trip_gives_identical_observations(tmp_path_factory, env_id)
         inner.set_state_dict(state)
         for a in actions[6:]:
             obs, *_ = inner.step(a)
-            run.append(tensors(obs))
+            run.append({k: v.clone() for k, v in obs.items()})
     env.close()
     for a, b in zip(*runs, strict=True):
-        assert [k for k, _ in a] == [k for k, _ in b] and {"/rgb", "/depth", "/pointgoal"} <= {k for k, _ in a}
-        assert all(torch.equal(x, y) for (_, x), (_, y) in zip(a, b, strict=True))
-    assert any(not torch.equal(x, y) for (_, x), (_, y) in zip(runs[0][0], runs[0][-1], strict=True))  # it moved
+        assert a.keys() == b.keys() and {"rgb", "depth", "pointgoal", "heading"} <= set(a)
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(runs[0][0][k], runs[0][-1][k]) for k in runs[0][0])  # it moved
 
 
 # ------------------------------------------------------------------------------------------ end to end
