@@ -113,8 +113,9 @@ def check_resume_flags(args: Any, cfg: dict[str, Any], root: Path) -> None:
     for key, value in saved.items():
         given = getattr(args, key, None)
         if given is not None and given != value:
-            raise AstarNavError(f"--resume {args.resume}: --{key} {given} contradicts the run's {key} {value!r} "
-                                f"(its config.json); drop --{key}, or start a new run with --name")
+            flag = "--" + key.replace("_", "-")
+            raise AstarNavError(f"--resume {args.resume}: {flag} {given} contradicts the run's {key} {value!r} "
+                                f"(its config.json); drop {flag}, or start a new run with --name")
     if getattr(args, "init", None) and str(resolve_init(args.init, root)) != cfg.get("init"):
         raise AstarNavError(f"--resume {args.resume}: --init {args.init} contradicts the run's init "
                             f"{cfg.get('init')!r} (its config.json); drop --init")
