@@ -178,7 +178,7 @@ def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cac
                                  training_cache(cfg, inputs, rebuild_cache), preset["num_envs"],
                                  goal_provider=inputs.curriculum, seed=seed)
     return make_env(scene=inputs.bundle.name, episodes=inputs.train_path, split="train",
-                    env_id=cfg.get("env_id", RUN_DEFAULTS["env_id"]), num_envs=preset["rendered_envs"],
+                    env_id=cfg["env_id"], num_envs=preset["rendered_envs"],
                     sensor_width=preset["sensor"], sensor_height=preset["sensor"],
                     goal_provider=inputs.curriculum, data_root=root, seed=seed)
 
@@ -235,13 +235,13 @@ def prepare_inputs(cfg: dict[str, Any], root: Path, announce: bool = True) -> Ru
     bundle = prepare_scene(cfg["scene"], root)
     curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
     cfg.setdefault("obs", "rendered")  # runs made before the latent cache trained on rendered frames
+    cfg.setdefault("env_id", RUN_DEFAULTS["env_id"])  # and before env ids: PointNav-v1
     if announce:  # before the long parts
         announce_schedule(curriculum, cfg, preset.get("expected_sps", {}).get(cfg["obs"]))
     train_path = prepare_episodes(bundle, "train", preset["train_episodes"], seed)
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
-    test_path = test_episodes_path(cfg["task"], bundle.name, root, cfg.get("env_id", RUN_DEFAULTS["env_id"])) or (
-        prepare_episodes(
-        bundle, "test", preset["test_episodes"], seed))
+    test_path = test_episodes_path(cfg["task"], bundle.name, root, cfg["env_id"]) or prepare_episodes(
+        bundle, "test", preset["test_episodes"], seed)
     vae_file, encoder = prepare_vae(bundle, preset)
     cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
                test_episodes=str(test_path))
@@ -295,7 +295,7 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     else:
         waypoints = waypoints_at_test(cfg["curriculum"])  # WP-N agents are tested with their A* waypoints
         eval_env = make_env(scene=bundle.name, episodes=inputs.test_path, split="test", num_envs=preset["eval_envs"],
-                            env_id=cfg.get("env_id", RUN_DEFAULTS["env_id"]),
+                            env_id=cfg["env_id"],
                             sensor_width=preset["sensor"], sensor_height=preset["sensor"], data_root=root,
                             seed=seed, shuffle=False,
                             goal_provider=make_curriculum(f"wp{waypoints}", bundle.navmap) if waypoints else None)
