@@ -189,6 +189,7 @@ def test_two_envs_stop_action_auto_reset(home, episodes):
     assert float(obs2["pointgoal"][0, 0]) == pytest.approx(np.linalg.norm(episodes[2].goal_xy
                                                                           - episodes[2].start_xy), abs=1e-4)
     np.testing.assert_allclose(info["next_positions"][0].numpy(), episodes[2].start_xy, atol=1e-5)
+    assert float(info["next_yaw"][0]) == pytest.approx(episodes[2].start_yaw, abs=1e-5)  # the new episode's pose
     with pytest.raises(TaskError, match="action out of range"):
         e.step(torch.tensor([4, 0]))
     with pytest.raises(TaskError, match="expected 2 actions"):
