@@ -1,5 +1,5 @@
-"""Extension points used from outside the packages: this module registers a curriculum, an agent kind, an env
-id and a metric (no edit to the packages) and plays them through ``benchmark run``, ``benchmark eval`` and
+"""Extension points used from outside the packages: ``tests.ext_plugins`` registers a curriculum, an agent kind,
+an env id and a metric (no edit to the packages); here they go through ``benchmark run``, ``benchmark eval`` and
 ``benchmark submit``.
 
 The run's own evaluation and the leaderboard's (its sandboxed child) are the same loop: on the same checkpoint
@@ -9,74 +9,23 @@ and episodes they give identical per-episode results. Real rendering everywhere 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import numpy as np
 import pytest
-import torch
-from mani_skill.utils.registration import REGISTERED_ENVS, register_env
+from mani_skill.utils.registration import REGISTERED_ENVS
 
+import tests.ext_plugins  # noqa: F401  (registers the extensions)
 from benchmark.cli import main as cli_main
 from benchmark.run import check_task
-from curricula import Curriculum, CurriculumError, curriculum_names, make_curriculum, register_curriculum
+from curricula import CurriculumError, curriculum_names, make_curriculum, register_curriculum
 from leaderboard import BenchmarkDef, Manifest, Store, register_benchmark_def
-from leaderboard.registry import get_kind, register_agent_kind
+from leaderboard.registry import get_kind
 from leaderboard.store import METRICS
 from scene_import import build_procedural
-from tasks import PointNavEnv, TaskError, make_env, make_episodes
-from tasks.metric_plugins import register_metric
-from tasks.pointnav_env import MAX_EPISODE_STEPS
+from tasks import TaskError, make_env, make_episodes
 from tasks.vector import pointnav_env_ids
 
 SIZE = 32
-
-
-# ------------------------------------------------------------------------------------------ the extensions
-@register_curriculum("midpoint-test")
-class MidpointCurriculum(Curriculum):
-    """One A* waypoint halfway along the path, then the goal, in every episode."""
-
-    name = "midpoint-test"
-
-    def n_waypoints(self) -> int:
-        return 2
-
-
-@register_env("ExtNav-v1", max_episode_steps=MAX_EPISODE_STEPS)
-class ExtNavEnv(PointNavEnv):
-    """**Task Description:**
-    ``PointNav-v1`` registered by a test module, to show that a new env id reaches ``make_env`` and the benchmarks.
-
-    **Randomizations:**
-    - as ``PointNav-v1``
-
-    **Success Conditions:**
-    - as ``PointNav-v1``
-    """
-
-
-class TurnThenWalk:
-    """Blind: turns towards the goal it reads from ``pointgoal``, walks when facing it."""
-
-    def act(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        phi = obs["pointgoal"][:, 1]
-        turn = torch.where(phi > 0, 1, 2)
-        return torch.where(phi.abs() < math.radians(6), torch.zeros_like(turn), turn).long()
-
-    def reset(self, done_mask: torch.Tensor | None = None) -> None:
-        """Stateless."""
-
-
-@register_metric("excess_path_test")
-def excess_path(ev: dict[str, torch.Tensor]) -> torch.Tensor:
-    """Meters walked beyond the geodesic start-goal distance."""
-    return ev["path_length"] - ev["geodesic_distance"]
-
-
-@register_agent_kind("turn-then-walk-test", visual=False, seeded=False)
-def turn_then_walk(env, manifest, ctx):
-    return TurnThenWalk()
 
 
 BENCH = BenchmarkDef("ext-test-v1", "quantico-0", "quantico", 0, n_episodes=2, split="test", env_id="ExtNav-v1")
@@ -117,34 +66,6 @@ def test_only_unknown_options_are_user_errors(home):
         make_curriculum("buggy-test", bundle.navmap, window=3)
     with pytest.raises(TypeError, match="NoneType"):
         make_curriculum("buggy-test", bundle.navmap)
-
-
-@pytest.mark.parametrize("env_id", pointnav_env_ids())
-def test_state_round_trip_gives_identical_observations(home, env_id):
-    """get_state_dict, steps, set_state_dict, the same steps: identical observations (rendered), for every id."""
-    root, bundle = home
-    episodes = make_episodes(bundle, "val", 2, seed=0)
-    env = make_env(scene=bundle.name, episodes=episodes, split="val", data_root=root, sensor_width=SIZE,
-                   sensor_height=SIZE, env_id=env_id)
-    inner = env.envs[0]
-    assert type(inner).__name__ != "PointNavEnv" or env_id == "PointNav-v1"
-    env.reset(seed=0)
-    rng = np.random.default_rng(1)
-    actions = [torch.tensor([0 if rng.random() < 0.7 else int(rng.integers(1, 3))]) for _ in range(16)]
-    for a in actions[:6]:
-        env.step(a)
-    state = inner.get_state_dict()
-    runs = [[], []]
-    for run in runs:
-        inner.set_state_dict(state)
-        for a in actions[6:]:
-            obs, *_ = inner.step(a)
-            run.append({k: v.clone() for k, v in obs.items()})
-    env.close()
-    for a, b in zip(*runs, strict=True):
-        assert a.keys() == b.keys() and {"rgb", "depth", "pointgoal", "heading"} <= set(a)
-        assert all(torch.equal(a[k], b[k]) for k in a)
-    assert not all(torch.equal(runs[0][0][k], runs[0][-1][k]) for k in runs[0][0])  # it moved
 
 
 # ------------------------------------------------------------------------------------------ end to end

@@ -10,9 +10,20 @@ import torch
 from scipy import ndimage
 
 import tasks
+import tests.ext_plugins  # noqa: F401  (a plugin's env id, so that the round trip covers it too)
 from scene_import import AstarNavError, build_procedural
 from scene_import.sapien_scene import MAX_DEPTH, BundleViewer
-from tasks import MOVE_FORWARD, STOP, TURN_LEFT, Episode, TaskError, make_env, make_episodes, save_episodes
+from tasks import (
+    MOVE_FORWARD,
+    STOP,
+    TURN_LEFT,
+    Episode,
+    TaskError,
+    make_env,
+    make_episodes,
+    pointnav_env_ids,
+    save_episodes,
+)
 
 SIZE = 32
 
@@ -225,11 +236,12 @@ def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
     return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
 
 
-def test_state_round_trip_replays_the_same_steps(home, episodes):
+@pytest.mark.parametrize("env_id", pointnav_env_ids())  # every registered id, tests.ext_plugins' included
+def test_state_round_trip_replays_the_same_steps(home, episodes, env_id):
     """get_state_dict, steps, set_state_dict, the same steps: identical observations, rewards and metrics."""
     root, bundle = home
     e = make_env(scene=bundle.name, episodes=episodes, data_root=root, sensor_width=SIZE, sensor_height=SIZE,
-                 stop_action=True, seed=0)
+                 stop_action=True, seed=0, env_id=env_id)
     inner = e.envs[0]
     e.reset(seed=0)
     rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached
