@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from tasks.actions import InvalidAction, check_actions
 
-from .results import AgentFault, EvalResult
+from .results import AgentFault, EvalResult, trace_of
 
 __all__ = ["AgentFault", "EvalResult", "checked_action", "evaluate", "play_episodes", "with_pose"]
 
@@ -49,13 +49,7 @@ def _call(what: str, fn: Callable[..., Any], *args: Any) -> Any:
     try:
         return fn(*args)
     except Exception as exc:
-        raise AgentFault(f"agent raised in {what}", _trace(exc)) from exc
-
-
-def _trace(exc: BaseException) -> str:
-    import traceback
-
-    return "".join(traceback.format_exception(exc))[-4000:]
+        raise AgentFault(f"agent raised in {what}", trace_of(exc)) from exc
 
 
 def _metrics(env: Any, info: dict[str, Any], k: int) -> dict[str, Any]:

@@ -3,6 +3,7 @@ so that the leaderboard's parent process reads results without importing torch o
 
 from __future__ import annotations
 
+import traceback
 from dataclasses import dataclass, field
 from statistics import fmean
 from typing import Any
@@ -14,6 +15,11 @@ class AgentFault(Exception):
     def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f"{reason}: {detail}")
         self.reason, self.detail = reason, detail
+
+
+def trace_of(exc: BaseException, limit: int = 4000) -> str:
+    """The last ``limit`` characters of an exception's traceback (what a failure record keeps)."""
+    return "".join(traceback.format_exception(exc))[-limit:]
 
 
 @dataclass

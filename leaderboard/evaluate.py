@@ -12,13 +12,12 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import time
-import traceback
 from dataclasses import dataclass
 from typing import Any
 
 from tqdm import tqdm
 
-from agents.results import AgentFault, EvalResult
+from agents.results import AgentFault, EvalResult, trace_of
 from scene_import.errors import AstarNavError
 
 from .benchmarks import PreparedBenchmark
@@ -75,7 +74,7 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
     except AgentFault as f:
         conn.send(("fail", f.reason, f.detail))
     except BaseException as exc:  # everything the agent or env raises becomes a failure record
-        conn.send(("fail", "crashed", "".join(traceback.format_exception(exc))[-4000:]))
+        conn.send(("fail", "crashed", trace_of(exc)))
     finally:
         conn.close()
 
@@ -119,7 +118,7 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
     except AstarNavError as exc:
         raise _Refused(str(exc)) from exc
     except Exception as exc:
-        raise AgentFault("load failed", "".join(traceback.format_exception(exc))[-4000:]) from exc
+        raise AgentFault("load failed", trace_of(exc)) from exc
     n = job["n_episodes"]
     if n > len(env.episodes):
         raise AgentFault("load failed", f"the env holds {len(env.episodes)} episodes, the benchmark needs {n}")
