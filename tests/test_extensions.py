@@ -9,6 +9,7 @@ and episodes they give identical per-episode results. Real rendering everywhere 
 from __future__ import annotations
 
 import json
+from importlib.metadata import EntryPoint
 from pathlib import Path
 
 import pytest
@@ -17,12 +18,14 @@ from mani_skill.utils.registration import REGISTERED_ENVS
 import tests.ext_plugins  # noqa: F401  (registers the extensions)
 from benchmark.cli import main as cli_main
 from benchmark.run import check_task
-from curricula import CurriculumError, curriculum_names, make_curriculum, register_curriculum
+from curricula import CurriculumError, curriculum_names, curriculum_spec, make_curriculum, register_curriculum
 from leaderboard import BenchmarkDef, Manifest, Store, register_benchmark_def
 from leaderboard.registry import get_kind
 from leaderboard.store import METRICS
-from scene_import import build_procedural
+from scene_import import build_procedural, plugins
+from scene_import.plugins import GROUPS
 from tasks import TaskError, make_env, make_episodes
+from tasks.metric_plugins import plugin_metric_names
 from tasks.vector import pointnav_env_ids
 
 SIZE = 32
@@ -66,6 +69,22 @@ def test_only_unknown_options_are_user_errors(home):
         make_curriculum("buggy-test", bundle.navmap, window=3)
     with pytest.raises(TypeError, match="NoneType"):
         make_curriculum("buggy-test", bundle.navmap)
+
+
+def test_entry_points_register_on_first_use_and_a_broken_plugin_is_named(tmp_path, monkeypatch):
+    """A separate package's entry point: its module is imported the first time the registry is asked."""
+    (tmp_path / "probe_plugin.py").write_text(
+        "from curricula import WaypointCurriculum, register_curriculum\n"
+        "register_curriculum('probe-ep', listed=False, n=3)(WaypointCurriculum)\n")
+    (tmp_path / "broken_plugin.py").write_text("raise RuntimeError('no')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    found = {GROUPS["curricula"]: "probe_plugin", GROUPS["metrics"]: "broken_plugin"}
+    monkeypatch.setattr(plugins, "_loaded", set())
+    monkeypatch.setattr(plugins, "entry_points", lambda group: [EntryPoint("probe", found[group], group)]
+                        if group in found else [])
+    assert curriculum_spec("probe-ep").fixed == {"n": 3}
+    with pytest.raises(plugins.PluginError, match="plugin 'probe' .broken_plugin. of astar_nav_bench.metrics"):
+        plugin_metric_names()
 
 
 # ------------------------------------------------------------------------------------------ end to end
