@@ -6,8 +6,6 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
@@ -23,20 +21,23 @@ def code_version() -> str:
         return "astar-nav-bench (source tree)"
 
 
-def benchmark_for(task: str, scene: str) -> str | None:
-    """The leaderboard benchmark a run of ``task`` on ``scene`` counts for: the task's own, else the built-in one
-    on that scene (SWP-10 trained from scratch on pleasant-0 is tested where TL-SWP is); None for custom scenes."""
-    name = TASK_BENCHMARKS.get(task)
-    if name and get_benchmark(name).scene == scene:
-        return name
-    return next((b for b in TASK_BENCHMARKS.values() if get_benchmark(b).scene == scene), None)
+def benchmark_for(task: str, scene: str, env_id: str = "PointNav-v1") -> str | None:
+    """The leaderboard benchmark a run of ``task`` on ``scene`` with ``env_id`` counts for: the task's own, else the
+    built-in one on that scene (SWP-10 trained from scratch on pleasant-0 is tested where TL-SWP is); None for
+    custom scenes and env ids."""
+    names = [TASK_BENCHMARKS[task]] if task in TASK_BENCHMARKS else []
+    for name in [*names, *TASK_BENCHMARKS.values()]:
+        bench = get_benchmark(name)
+        if bench.scene == scene and bench.env_id == env_id:
+            return name
+    return None
 
 
-def test_episodes_path(task: str, scene: str, root: Path) -> Path | None:
+def test_episodes_path(task: str, scene: str, root: Path, env_id: str = "PointNav-v1") -> Path | None:
     """The benchmark's held-out episode file (created and recorded on first use), or None."""
     from leaderboard import prepare_benchmark
 
-    name = benchmark_for(task, scene)
+    name = benchmark_for(task, scene, env_id)
     if name is None:
         return None
     with Store.open(root) as store:
@@ -62,7 +63,7 @@ def write_manifest(run_dir: Path, cfg: dict[str, Any], checkpoint: Path, vae: Pa
 
 def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) -> dict[str, Any] | None:
     """Submit the run and the random / A* oracle baselines on the same ``episodes`` held-out episodes."""
-    bench = benchmark_for(cfg["task"], cfg["scene"])
+    bench = benchmark_for(cfg["task"], cfg["scene"], cfg.get("env_id", "PointNav-v1"))
     if bench is None:
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
@@ -75,8 +76,8 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
         rows = leaderboard(store, bench)
     out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows),
                            "baselines": baselines}
-    if outcome.result is not None and outcome.result.ok:
-        out["episodes"], out["trajectories"] = run_view(outcome.result.episodes, outcome.result.trajectories)
+    if outcome.result is not None and outcome.result.ok:  # the one evaluation loop's results, as a run reports them
+        out["episodes"], out["trajectories"] = outcome.result.episodes, outcome.result.trajectories
     return out
 
 
@@ -84,12 +85,3 @@ def record_baselines(bench: str, root: Path, episodes: int, sensor: int) -> list
     """The random and A* oracle entries beside a run's (evaluated once per benchmark and episode count)."""
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     return [o.message for o in submit_baselines(bench, root, limits=limits, sensor_size=sensor)]
-
-
-def run_view(episodes: list[dict[str, Any]], trajectories: list[dict[str, Any]]
-             ) -> tuple[list[dict[str, float]], list[dict[str, Any]]]:
-    """The leaderboard's per-episode results as a run reports them: numeric metrics, and plot trajectories."""
-    eps = [{k: float(v) for k, v in e.items() if isinstance(v, int | float)} for e in episodes]
-    trajs = [{"path": np.asarray(t["xy"])[:, :2], "goal": t.get("goal"),
-              "success": eps[k].get("success", 0.0) > 0.5} for k, t in enumerate(trajectories) if t.get("xy")]
-    return eps, trajs

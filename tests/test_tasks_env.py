@@ -10,9 +10,20 @@ import torch
 from scipy import ndimage
 
 import tasks
+import tests.ext_plugins  # noqa: F401  (a plugin's env id, so that the round trip covers it too)
 from scene_import import AstarNavError, build_procedural
 from scene_import.sapien_scene import MAX_DEPTH, BundleViewer
-from tasks import MOVE_FORWARD, STOP, TURN_LEFT, Episode, TaskError, make_env, make_episodes, save_episodes
+from tasks import (
+    MOVE_FORWARD,
+    STOP,
+    TURN_LEFT,
+    Episode,
+    TaskError,
+    make_env,
+    make_episodes,
+    pointnav_env_ids,
+    save_episodes,
+)
 
 SIZE = 32
 
@@ -189,6 +200,7 @@ def test_two_envs_stop_action_auto_reset(home, episodes):
     assert float(obs2["pointgoal"][0, 0]) == pytest.approx(np.linalg.norm(episodes[2].goal_xy
                                                                           - episodes[2].start_xy), abs=1e-4)
     np.testing.assert_allclose(info["next_positions"][0].numpy(), episodes[2].start_xy, atol=1e-5)
+    assert float(info["next_yaw"][0]) == pytest.approx(episodes[2].start_yaw, abs=1e-5)  # the new episode's pose
     with pytest.raises(TaskError, match="action out of range"):
         e.step(torch.tensor([4, 0]))
     with pytest.raises(TaskError, match="expected 2 actions"):
@@ -224,11 +236,12 @@ def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
     return [leaf for k, v in items for leaf in tensors(v, f"{key}/{k}")]
 
 
-def test_state_round_trip_replays_the_same_steps(home, episodes):
+@pytest.mark.parametrize("env_id", pointnav_env_ids())  # every registered id, tests.ext_plugins' included
+def test_state_round_trip_replays_the_same_steps(home, episodes, env_id):
     """get_state_dict, steps, set_state_dict, the same steps: identical observations, rewards and metrics."""
     root, bundle = home
     e = make_env(scene=bundle.name, episodes=episodes, data_root=root, sensor_width=SIZE, sensor_height=SIZE,
-                 stop_action=True, seed=0)
+                 stop_action=True, seed=0, env_id=env_id)
     inner = e.envs[0]
     e.reset(seed=0)
     rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached
