@@ -71,7 +71,8 @@ def play_episodes(env: Any, agent: Any, n_episodes: int | None = None, seed: int
 
     ``keep_trajectories``: poses and actions of the first K episodes (enough to plot or film them).
     ``episode_s``: an episode running longer raises AgentFault("episode time limit"). ``on_episode(k, metrics,
-    trajectory or None)`` is called as each counted episode finishes (the leaderboard streams them).
+    trajectory or None)`` is called for each counted episode in file order, as soon as it and every episode
+    before it have finished (the leaderboard streams them; with several envs they finish out of order).
     """
     num = env.num_envs
     n = int(n_episodes or len(env.episodes))
@@ -83,6 +84,7 @@ def play_episodes(env: Any, agent: Any, n_episodes: int | None = None, seed: int
     _call("reset", agent.reset, torch.ones(num, dtype=torch.bool))
     traces = [_start_trace(obs, k) for k in range(num)]
     started = [time.monotonic()] * num
+    streamed = 0  # episodes handed to on_episode so far (in file order)
     bar = tqdm(total=n, desc=desc, unit="ep", disable=not progress, leave=False)
     while len(done) < n:
         with torch.no_grad():
@@ -109,12 +111,14 @@ def play_episodes(env: Any, agent: Any, n_episodes: int | None = None, seed: int
                     trace.update(episode=index, goal=[float(v) for v in env.episodes[index].goal_xy[:2]],
                                  success=ep.get("success", 0.0) > 0.5)
                 done[index] = (ep, trace)
-                if on_episode is not None:
-                    on_episode(index, ep, trace)
                 bar.update(1)
             traces[k] = _start_trace(obs, k)
             started[k] = now
         _call("reset", agent.reset, mask)
+        while streamed < n and streamed in done:
+            if on_episode is not None:
+                on_episode(streamed, *done[streamed])
+            streamed += 1
     bar.close()
     ordered = [done[i] for i in range(n)]
     return EvalResult([e for e, _ in ordered], [t for _, t in ordered if t is not None])

@@ -14,7 +14,7 @@ from .errors import SubmissionRefused
 from .registry import register_agent_kind
 
 
-@register_agent_kind("random", visual=False)
+@register_agent_kind("random", visual=False, batched=True)
 def random_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """Uniform random actions, seeded by the manifest's seed."""
     from agents.baselines import RandomAgent
@@ -22,7 +22,7 @@ def random_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any
     return RandomAgent(num_actions=env.num_actions, seed=int(manifest.get("seed", 0)))
 
 
-@register_agent_kind("oracle", visual=False, seeded=False)
+@register_agent_kind("oracle", visual=False, seeded=False, batched=True)
 def oracle_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """Follows the A* path on the env's navmap (the upper bound)."""
     from agents.baselines import OracleAgent
@@ -57,7 +57,7 @@ def check_policy_checkpoint(weights: dict[str, Any], path: Path) -> None:
         raise SubmissionRefused(str(exc)) from exc
 
 
-@register_agent_kind("policy", needs_weights=True, check=check_policy_checkpoint)
+@register_agent_kind("policy", needs_weights=True, check=check_policy_checkpoint, batched=True)
 def policy_agent(env: Any, manifest: dict[str, Any], ctx: dict[str, Any]) -> Any:
     """The greedy PPO-LSTM policy of a training run over its frozen twin-VAE encoder."""
     from agents.perception import TwinEncoder

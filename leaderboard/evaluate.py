@@ -39,6 +39,7 @@ class EvalLimits:
     max_episodes: int | None = None
     device: str = "cpu"
     progress: bool = True
+    num_envs: int = 8  # episodes played at once for batched agent kinds (the results do not depend on it)
 
     def __post_init__(self) -> None:
         """Refuse limits no evaluation can meet, before anything is played or recorded."""
@@ -48,6 +49,8 @@ class EvalLimits:
                 raise LeaderboardError(f"evaluation limit {key} = {value!r}: must be a number of seconds > 0")
         if self.max_episodes is not None and not (isinstance(self.max_episodes, int) and self.max_episodes >= 1):
             raise LeaderboardError(f"max_episodes = {self.max_episodes!r}: must be None (all) or >= 1")
+        if isinstance(self.num_envs, bool) or not (isinstance(self.num_envs, int) and self.num_envs >= 1):
+            raise LeaderboardError(f"num_envs = {self.num_envs!r}: must be >= 1")
 
 
 class _Refused(Exception):
@@ -97,7 +100,7 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
             scene=job["scene"],
             episodes=job["episodes_path"],
             split=job["split"],
-            num_envs=1,
+            num_envs=job["num_envs"],
             sensor_width=m["sensor_width"],
             sensor_height=m["sensor_height"],
             data_root=job["data_root"],
@@ -154,6 +157,7 @@ def evaluate(
         "device": limits.device,
         "seed": seed,
         "n_episodes": n,
+        "num_envs": max(1, min(limits.num_envs, n)) if kind.batched else 1,
         "episode_s": limits.episode_s,
         "keep_trajectories": limits.keep_trajectories,
     }

@@ -35,24 +35,28 @@ class AgentKind:
     visual: bool = True  # False: the agent never looks at rgb/depth, so its episodes are played unrendered
     seeded: bool = True  # False: the manifest's seed does not change what the agent does (not part of its identity)
     check: str | None = None  # "module:function" ``check(weights, path)``: refuses a checkpoint before any model
+    batched: bool = False  # True: ``act`` takes N envs at once, so the benchmark plays several episodes in parallel
 
 
 KINDS: Registry[AgentKind] = Registry("agent kind", GROUPS["agents"], LeaderboardError)
 
 
 def register_kind(name: str, factory: str, needs_weights: bool = False, visual: bool = True, seeded: bool = True,
-                  check: str | None = None) -> AgentKind:
+                  check: str | None = None, batched: bool = False) -> AgentKind:
     """Add (or replace) an agent kind; ``factory`` is an importable ``module:function``."""
     if ":" not in factory:
         raise LeaderboardError(f"agent factory {factory!r} must be 'module:function'")
-    return KINDS.add(name, AgentKind(name, factory, needs_weights, visual, seeded, check), replace=True)
+    return KINDS.add(name, AgentKind(name, factory, needs_weights, visual, seeded, check, batched), replace=True)
 
 
 def register_agent_kind(name: str, needs_weights: bool = False, visual: bool = True, seeded: bool = True,
-                        check: Callable[..., Any] | None = None) -> Callable[[Callable], Callable]:
-    """Decorator: register the decorated factory as agent kind ``name`` (``visual=False``: played unrendered)."""
+                        check: Callable[..., Any] | None = None,
+                        batched: bool = False) -> Callable[[Callable], Callable]:
+    """Decorator: register the decorated factory as agent kind ``name`` (``visual=False``: played unrendered;
+    ``batched``: its agents act on N envs at once, so a benchmark plays several episodes in parallel)."""
     def deco(factory: Callable) -> Callable:
-        register_kind(name, _path(factory), needs_weights, visual, seeded, None if check is None else _path(check))
+        register_kind(name, _path(factory), needs_weights, visual, seeded, None if check is None else _path(check),
+                      batched)
         return factory
     return deco
 
