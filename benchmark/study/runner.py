@@ -117,7 +117,7 @@ def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
     logs = study_dir(root, spec.name) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "TQDM_MININTERVAL": "30", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
-    queue, running, failures = list(cells), [], []
+    queue, running, failures, shown = list(cells), [], [], ""
     bar = tqdm(total=len(cells), desc=f"study {spec.name}", unit="run", disable=not progress)
     try:
         while queue or running:
@@ -128,7 +128,10 @@ def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
                 proc = subprocess.Popen(run_argv(spec, cell, root), stdout=log, stderr=subprocess.STDOUT,
                                         env=env, preexec_fn=_die_with_parent)
                 running.append((cell, proc, log, time.time()))
-            bar.set_postfix_str("running " + ", ".join(c.label for c, *_ in running))
+            label = "running " + ", ".join(c.label for c, *_ in running)
+            if label != shown:  # redraw only when the set of running cells changes (the bar goes to a log)
+                bar.set_postfix_str(label)
+                shown = label
             time.sleep(POLL_S)
             for item in [r for r in running if r[1].poll() is not None]:
                 cell, proc, log, t0 = item
