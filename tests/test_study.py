@@ -67,6 +67,10 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
     with pytest.raises(StudyError, match="--transfer fine-tunes the best swp10 run"):
         resolve_spec("s1", tmp_path, transfer=True)
     tl = resolve_spec("s3", tmp_path, "pointnav,swp10", "2", "smoke", transfer=True)
+    from benchmark.study.report import table_rows
+
+    rows = table_rows(tl, [], transfer=True)  # no run finished yet: the rows still read, with the paper's TL
+    assert [(r[0], r[-2]) for r in rows] == [("tl-swp10", "0.87"), ("scratch-swp10", "-")]
     assert [(c.label, c.task, c.scene, c.init_from) for c in tl.transfer_cells()] == [
         ("tl-swp10", "pointnav_tl", "pleasant-0", "swp10"), ("scratch-swp10", "pointnav", "pleasant-0", None)]
 

@@ -55,7 +55,8 @@ class RunResult:
 
     def csv_row(self, spec: StudySpec) -> list[Any]:
         m, train = self.test, self.metrics.get("train", {})
-        return [self.curriculum, self.seed, self.run, spec.preset, spec.budget, waypoints_at_test(self.curriculum),
+        cur = self.cell.curriculum if self.cell else self.curriculum
+        return [self.curriculum, self.seed, self.run, spec.preset, spec.budget, waypoints_at_test(cur),
                 *(f"{m.get(k, float('nan')):.4f}" for k in METRICS), int(m.get("episodes", 0)),
                 train.get("steps", ""), train.get("episodes", ""),
                 "" if self.episodes_to is None else self.episodes_to,
@@ -90,10 +91,11 @@ def best_run(results: list[RunResult], label: str) -> RunResult | None:
     return max(runs, key=lambda r: r.test.get("spl", 0.0)) if runs else None
 
 
-def paper_numbers(curriculum: str) -> tuple[str, str]:
-    if curriculum in PAPER:
-        return PAPER[curriculum]
-    return PAPER["wp"] if waypoints_at_test(curriculum) else ("-", "-")
+def paper_numbers(label: str, curriculum: str) -> tuple[str, str]:
+    """The paper's (SPL, success) for a table row (``label``: a curriculum, or a transfer row of one)."""
+    if label in PAPER:
+        return PAPER[label]
+    return PAPER["wp"] if label == curriculum and waypoints_at_test(curriculum) else ("-", "-")
 
 
 def comparisons(results: Sequence[RunResult], metric: str = "spl") -> dict[str, Paired]:
@@ -138,18 +140,21 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
     by, paired = _by_curriculum(results), comparisons(grid)
     rows = []
     labels = [c.label for c in spec.transfer_cells()] if transfer else list(spec.curricula)
+    curriculum_of = {c.label: c.curriculum for c in [*spec.cells(), *spec.transfer_cells()]}
     n_seeds = 1 if transfer else len(spec.seeds)
     for cur in labels:
         runs = by.get(cur, [])
         est = {k: t_interval([r.test.get(k) for r in runs]) for k in METRICS}
         reached = [r.episodes_to for r in runs if r.episodes_to is not None]
+        wp = waypoints_at_test(curriculum_of[cur])
         eff = "-" if not runs else f"{_int_ci(t_interval(reached))} ({len(reached)}/{len(runs)} reached)"
-        wp = waypoints_at_test(cur)
+        if wp:
+            eff = "n/a (never the goal alone)"
         p = paired.get(cur)
         rows.append([cur, f"{wp} A* waypoints" if wp else "final goal", f"{len(runs)}/{n_seeds}",
                      *(str(est[k]) for k in METRICS), eff,
                      "reference" if cur == BASELINE_CURRICULUM and not transfer else (str(p) if p else "-"),
-                     "-" if p is None else p.verdict(), *paper_numbers(cur)])
+                     "-" if p is None else p.verdict(), *paper_numbers(cur, curriculum_of[cur])])
     return rows
 
 
