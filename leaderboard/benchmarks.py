@@ -2,7 +2,8 @@
 
 Protocol (every benchmark): greedy actions, at most 500 steps per episode, success within 0.2 m of
 the goal, every episode of the file played once from its own reset (8 at a time for agent kinds that act on a
-batch; results in file order), metrics (success, SPL, SoftSPL) averaged over episodes. The first submission to a benchmark checks its episode file against the scene and
+batch; results in file order), metrics (success, SPL, SoftSPL) averaged over episodes. The first submission
+to a benchmark checks its episode file against the scene and
 records (pins) its sha256 in the store; from then on a changed file is refused and a missing one is an error.
 Only a submission pins: ``benchmark eval`` checks without recording. A pinned file, and the scene holding a
 benchmark's held-out file, are never replaced by a command (``check_not_benchmark_file``,
