@@ -105,12 +105,21 @@ def resolve_init(init: str, root: Path) -> Path:
     return ckpt
 
 
+def run_settings(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A saved run config's settings by option name (``--resume`` and ``benchmark study`` check them)."""
+    return {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"),
+            "preset": (cfg.get("preset") or {}).get("name"), "seed": cfg.get("seed"), "scene": cfg.get("scene"),
+            "name": cfg.get("name"), "obs": cfg.get("obs", "rendered"),
+            "env_id": cfg.get("env_id", RUN_DEFAULTS["env_id"]), "budget": cfg.get("budget")}
+
+
 def check_resume_flags(args: Any, cfg: dict[str, Any], root: Path) -> None:
-    """``--resume`` continues a run as configured: a flag that contradicts its config.json is refused, named."""
-    saved = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "preset": cfg["preset"]["name"],
-             "seed": cfg.get("seed"), "scene": cfg.get("scene"), "name": cfg.get("name"),
-             "obs": cfg.get("obs", "rendered"), "env_id": cfg.get("env_id", RUN_DEFAULTS["env_id"])}
-    for key, value in saved.items():
+    """``--resume`` continues a run as configured: a flag that contradicts its config.json is refused, named.
+
+    ``--budget`` is not checked: it may extend the run."""
+    for key, value in run_settings(cfg).items():
+        if key == "budget":
+            continue
         given = getattr(args, key, None)
         if given is not None and given != value:
             flag = "--" + key.replace("_", "-")

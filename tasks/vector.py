@@ -101,10 +101,8 @@ class PointNavVecEnv:
             if bool(done.any()):
                 idx = torch.nonzero(done).reshape(-1)
                 new_obs, new_info = env.reset(options={"env_idx": idx, "episode_index": self._pick(len(idx))})
-                if self.deferred:  # one CPU env, all of it reset: the new episode's view (still queued)
-                    obs = new_obs
-                else:
-                    obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
+                # (deferred: rgb/depth are not in obs yet; read_pictures below reads the reset's picture)
+                obs = {k: torch.where(_expand(done, v), new_obs[k], v) for k, v in obs.items()}
                 info["next_positions"] = new_info["positions"].clone()
                 info["next_yaw"] = new_info["yaw"].clone()
                 info["next_episode_index"] = new_info["episode_index"].clone()

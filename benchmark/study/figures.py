@@ -10,7 +10,7 @@ import numpy as np
 
 from agents.policy.plots import draw_navmap, plt, save_figure, smooth
 
-from .report import RunResult
+from .report import RunResult, by_row
 
 CURVE_POINTS = 200
 PATH_AGENTS = ("pointnav", "swp10", "fwp")  # the paper's trajectory figure
@@ -28,9 +28,7 @@ def _curve(run: RunResult, metric: str, grid: np.ndarray) -> np.ndarray | None:
 
 def plot_curves(results: Sequence[RunResult], path: Path, title: str = "") -> Path:
     """Success and SPL against training episodes: mean across seeds, band = min..max; dotted: stage changes."""
-    by: dict[str, list[RunResult]] = {}
-    for r in results:
-        by.setdefault(r.curriculum, []).append(r)
+    by = by_row(results)
     last = max((r.history["episode"][-1] for r in results if r.history.get("episode")), default=1.0)
     grid = np.linspace(1, last, CURVE_POINTS)
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharex=True)

@@ -35,16 +35,23 @@ CSV_FIELDS = ("curriculum", "seed", "run", "preset", "budget", "test_waypoints",
 
 @dataclass
 class RunResult:
-    """One finished run of the study, read from its folder; ``curriculum`` is its table row (the cell's label)."""
+    """One finished run of the study, read from its folder."""
 
-    curriculum: str
-    seed: int
+    cell: Cell
     run: str
     run_dir: Path
     metrics: dict[str, Any]
     history: dict[str, list[float]] = field(default_factory=dict)
     episodes_to: int | None = None
-    cell: Cell | None = None
+
+    @property
+    def curriculum(self) -> str:
+        """The run's table row: the cell's label (its curriculum, or a transfer row of one)."""
+        return self.cell.label
+
+    @property
+    def seed(self) -> int:
+        return self.cell.seed
 
     @property
     def test(self) -> dict[str, float]:
@@ -55,8 +62,8 @@ class RunResult:
 
     def csv_row(self, spec: StudySpec) -> list[Any]:
         m, train = self.test, self.metrics.get("train", {})
-        cur = self.cell.curriculum if self.cell else self.curriculum
-        return [self.curriculum, self.seed, self.run, spec.preset, spec.budget, waypoints_at_test(cur),
+        return [self.curriculum, self.seed, self.run, spec.preset, spec.budget,
+                waypoints_at_test(self.cell.curriculum),
                 *(f"{m.get(k, float('nan')):.4f}" for k in METRICS), int(m.get("episodes", 0)),
                 train.get("steps", ""), train.get("episodes", ""),
                 "" if self.episodes_to is None else self.episodes_to,
@@ -72,8 +79,7 @@ def collect(spec: StudySpec, root: Path) -> list[RunResult]:
         run_dir = Path(root) / "runs" / name
         if not (run_dir / "metrics.json").is_file():
             continue
-        res = RunResult(cell.label, cell.seed, name, run_dir, json.loads((run_dir / "metrics.json").read_text()),
-                        cell=cell)
+        res = RunResult(cell, name, run_dir, json.loads((run_dir / "metrics.json").read_text()))
         if (run_dir / "history.csv").is_file():
             if cell.scene not in navmaps:
                 navmaps[cell.scene] = SceneBundle.load(cell.scene, root).navmap
@@ -100,7 +106,7 @@ def paper_numbers(label: str, curriculum: str) -> tuple[str, str]:
 
 def comparisons(results: Sequence[RunResult], metric: str = "spl") -> dict[str, Paired]:
     """Each curriculum against PointNav on the same test episodes (per-episode means over seeds)."""
-    by = _by_curriculum(results)
+    by = by_row(results)
     if BASELINE_CURRICULUM not in by:
         return {}
     ref = _episode_means(by[BASELINE_CURRICULUM], metric)
@@ -112,7 +118,8 @@ def comparisons(results: Sequence[RunResult], metric: str = "spl") -> dict[str, 
     return out
 
 
-def _by_curriculum(results: Sequence[RunResult]) -> dict[str, list[RunResult]]:
+def by_row(results: Sequence[RunResult]) -> dict[str, list[RunResult]]:
+    """Results grouped by table row (curriculum label), in first-seen order."""
     by: dict[str, list[RunResult]] = {}
     for r in results:
         by.setdefault(r.curriculum, []).append(r)
@@ -136,8 +143,8 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
 
     ``transfer``: the transfer rows instead (TL-SWP and SWP-10 from scratch on the other home; no paired test).
     """
-    grid = [r for r in results if r.cell is None or r.cell.scene == spec.scene]
-    by, paired = _by_curriculum(results), comparisons(grid)
+    grid = [r for r in results if r.cell.scene == spec.scene]
+    by, paired = by_row(results), comparisons(grid)
     rows = []
     labels = [c.label for c in spec.transfer_cells()] if transfer else list(spec.curricula)
     curriculum_of = {c.label: c.curriculum for c in [*spec.cells(), *spec.transfer_cells()]}

@@ -7,6 +7,7 @@ the study (Linux parent-death signal), so a killed study leaves runs that the ne
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import os
@@ -55,11 +56,12 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         if run_dir.is_dir():
             shutil.rmtree(run_dir)  # claimed by a run killed before it wrote its config: nothing to keep
         return RunCell(cell, name, "new", init)
+    from benchmark.run import run_settings
+
     cfg = json.loads(cfg_path.read_text())
     want = {"task": cell.task, "curriculum": cell.curriculum, "scene": cell.scene, "seed": cell.seed,
             "preset": spec.preset, "budget": spec.budget}
-    have = {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"), "scene": cfg.get("scene"),
-            "seed": cfg.get("seed"), "preset": (cfg.get("preset") or {}).get("name"), "budget": cfg.get("budget")}
+    have = run_settings(cfg)  # the names --resume checks
     for key, value in want.items():
         if have[key] != value:
             raise StudyError(f"run {name} exists with {key} {have[key]!r}, the study needs {value!r} "
@@ -97,10 +99,9 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    try:
+    """Ask Linux to SIGTERM this child when the study dies; without glibc (not Linux) children outlive it."""
+    with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
 
 
 def _log_tail(path: Path, lines: int = 6) -> str:
