@@ -8,6 +8,7 @@ is part of the algorithm rather than a patch on a runner: ``NavRunner`` turns ``
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import torch
 from rsl_rl.algorithms import PPO
@@ -20,9 +21,11 @@ class NonFinite(Exception):
 
 class GuardedPPO(PPO):
     """PPO that checks every environment step (observations, rewards) and every update (losses, weights);
-    ``updates`` counts the updates that passed."""
+    ``updates`` counts the updates that passed. ``after_update`` (set by ``NavRunner``) runs after each update that
+    passed: rsl-rl's loop has no other per-iteration hook."""
 
     updates = 0
+    after_update: Callable[[], None] | None = None
 
     def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor,
                          extras: dict[str, torch.Tensor]) -> None:
@@ -41,4 +44,6 @@ class GuardedPPO(PPO):
             what = f"loss {', '.join(bad)}" if bad else "the network weights"
             raise NonFinite(f"{what} became NaN/inf in the PPO update")
         self.updates += 1
+        if self.after_update is not None:
+            self.after_update()
         return loss

@@ -5,11 +5,20 @@ Adds, without changing rsl-rl's loop: checkpoints in their own folder, written a
 signature and metadata that a resumed or fine-tuned run must match; and ``TrainingDiverged`` at the first
 non-finite step or update that the algorithm's guard (``agents.policy.ppo``) reports, naming the last good
 checkpoint.
+
+Distributed (``torchrun``): rsl-rl's own multi-GPU PPO (parameters broadcast from rank 0 when ``learn`` starts,
+gradients all-reduced in every mini-batch, the observation normaliser's statistics all-reduced) on the CPU with
+gloo as well as on GPUs with NCCL: only ``_configure_multi_gpu``, the set-up step that rsl-rl hard-codes to NCCL on
+``cuda:<LOCAL_RANK>``, is replaced (``agents.policy.distributed``). After every update the env's finished episodes
+are gathered from all ranks (``NavVecEnv.sync_episodes``), so the curriculum stage is the same everywhere. rsl-rl
+gives rank 0 alone a log writer, and so the TensorBoard logs and checkpoints; a collective that fails (a rank died
+or hung past the timeout) raises ``DistributedError`` on the ranks left.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +27,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from scene_import.atomic import atomic_file
 
+from . import distributed
 from .config import model_signature
 from .errors import CheckpointMismatch, PolicyError, TrainingDiverged
 from .ppo import GuardedPPO, NonFinite
@@ -47,7 +57,8 @@ class NavRunner(OnPolicyRunner):
     """OnPolicyRunner writing TensorBoard logs to ``run_dir/tensorboard`` and checkpoints to ``run_dir/checkpoints``.
 
     ``meta`` (e.g. preset, scene) is stored in every checkpoint; ``load`` refuses a checkpoint whose model signature
-    or ``meta[k]`` for ``k`` in ``check_meta`` differ.
+    or ``meta[k]`` for ``k`` in ``check_meta`` differ. ``iteration_hooks`` are called with the runner after every
+    update (on every rank, after the episodes are synchronised).
     """
 
     def __init__(self, env: Any, train_cfg: dict, run_dir: str | Path | None, device: str = "cpu",
@@ -64,11 +75,40 @@ class NavRunner(OnPolicyRunner):
         if not isinstance(self.alg, GuardedPPO):
             raise PolicyError(f"algorithm {type(self.alg).__name__} has no divergence guard: use "
                               "agents.policy.ppo:GuardedPPO or a subclass as train_cfg['algorithm']['class_name']")
+        self.iteration_hooks: list[Callable[[NavRunner], None]] = []
+        if self.is_distributed and hasattr(env, "enable_sync"):
+            env.enable_sync(self.gpu_world_size)
+        self.alg.after_update = self._after_update
+
+    # -- distributed set-up ---------------------------------------------------------------------------------------
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's set-up of a multi-process run, on gloo (CPU) or NCCL (``cuda:<LOCAL_RANK>``).
+
+        Sets what rsl-rl's runner, logger and PPO read (``is_distributed``, ``gpu_world_size``, ``gpu_global_rank``,
+        ``gpu_local_rank``, ``cfg["multi_gpu"]``) as rsl-rl's own method does, but joins the job through
+        ``agents.policy.distributed.init`` (backend by device, with a timeout; a group opened earlier, e.g. by
+        ``benchmark run`` before it prepared the run, is reused) instead of NCCL on CUDA only.
+        """
+        w = distributed.world()
+        self.gpu_world_size, self.is_distributed = w.size, w.distributed
+        self.gpu_global_rank, self.gpu_local_rank = w.rank, w.local_rank
+        if not w.distributed:
+            self.cfg["multi_gpu"] = None
+            return
+        self.cfg["multi_gpu"] = {"global_rank": w.rank, "local_rank": w.local_rank, "world_size": w.size}
+        distributed.check_device(self.device, w)
+        distributed.init(self.device)
+
+    def _after_update(self) -> None:
+        if self.is_distributed and hasattr(self.env, "sync_episodes"):
+            self.env.sync_episodes()
+        for hook in self.iteration_hooks:
+            hook(self)
 
     # -- training -------------------------------------------------------------------------------------------------
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl-rl's learning loop; raises TrainingDiverged at the first non-finite loss, weight, observation or
-        reward (``agents.policy.ppo.GuardedPPO`` detects it)."""
+        reward (``agents.policy.ppo.GuardedPPO`` detects it), and DistributedError when another rank is lost."""
         start, done_before = self.current_learning_iteration, self.alg.updates
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
@@ -78,6 +118,11 @@ class NavRunner(OnPolicyRunner):
             keep = f"the last good checkpoint is {last}" if last else "no checkpoint was written before it"
             raise TrainingDiverged(f"training stopped at iteration {iteration}: {exc}; {keep}",
                                    iteration, last) from exc
+        except Exception as exc:
+            if not (self.is_distributed and distributed.is_collective_failure(exc)):
+                raise
+            iteration = start + self.alg.updates - done_before
+            raise distributed.lost_peers(distributed.world(), f"in iteration {iteration}", exc) from exc
 
     # -- checkpoints ----------------------------------------------------------------------------------------------
     def save(self, path: str, infos: dict | None = None) -> None:

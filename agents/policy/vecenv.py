@@ -6,6 +6,11 @@ PPO failed to learn from at small step budgets: see docs/measurements.md). Actio
 as float indices (N, 1) and go to the env's action check unchanged. Finished training episodes are reported to
 the curriculum (``episode_done``), their success/SPL go to ``extras["log"]`` (TensorBoard through rsl-rl's
 logger) and to ``history`` (the training curve).
+
+In a distributed job (``enable_sync``, which ``NavRunner`` calls on every rank) finished episodes are held until
+``sync_episodes`` (once an iteration, after the update): it gathers every rank's episodes of the iteration and
+replays them, rank 0's first, into the curriculum, the counters and the history of every rank, so each rank holds
+the same global episode count and curriculum stage. One process keeps counting each episode as it finishes.
 """
 
 from __future__ import annotations
@@ -86,6 +91,10 @@ class NavVecEnv(VecEnv):
         self.success_ema: float | None = None
         self.spl_ema: float | None = None
         self.history: list[dict[str, float]] = []
+        self.world_size = 1  # processes training together (enable_sync)
+        self.local_episodes = 0  # episodes this process finished (= total_episodes in one process)
+        self._pending: list[tuple[float, float]] = []
+        self._steps_since_sync = 0
         obs, self.last_info = env.reset(seed=seed)
         self._obs = self.encode(obs)
 
@@ -108,7 +117,10 @@ class NavVecEnv(VecEnv):
         dones = terminated | truncated
         self.episode_length_buf += 1
         self.episode_length_buf[dones] = 0
-        self.total_steps += self.num_envs
+        if self.world_size > 1:
+            self._steps_since_sync += self.num_envs
+        else:
+            self.total_steps += self.num_envs
         extras: dict[str, Any] = {"time_outs": (truncated & ~terminated).float()}
         if "episode" in info:
             extras["log"] = self._finish_episodes(info)
@@ -120,16 +132,44 @@ class NavVecEnv(VecEnv):
         mask = info["done_mask"].bool().cpu()
         ep = {k: v.float().cpu()[mask] for k, v in info["episode"].items()}
         for s, spl in zip(ep["success"].tolist(), ep["spl"].tolist(), strict=True):
-            if self.curriculum is not None:
-                self.curriculum.episode_done(bool(s > 0.5))
-            self.total_episodes += 1
-            self.success_ema = s if self.success_ema is None else (1 - EMA_ALPHA) * self.success_ema + EMA_ALPHA * s
-            self.spl_ema = spl if self.spl_ema is None else (1 - EMA_ALPHA) * self.spl_ema + EMA_ALPHA * spl
-            self.history.append({"episode": float(self.total_episodes), "success": s, "spl": spl,
-                                 "stage": stage_number(self.curriculum)})
+            self.local_episodes += 1
+            if self.world_size > 1:
+                self._pending.append((s, spl))
+            else:
+                self._count_episode(s, spl)
         log = {f"Episode/{k}": v for k, v in ep.items()}
         log["Curriculum/stage"] = torch.tensor(stage_number(self.curriculum))
         return log
+
+    def _count_episode(self, s: float, spl: float) -> None:
+        """One finished episode (of any rank) into the curriculum, the counters, the EMAs and the history."""
+        if self.curriculum is not None:
+            self.curriculum.episode_done(bool(s > 0.5))
+        self.total_episodes += 1
+        self.success_ema = s if self.success_ema is None else (1 - EMA_ALPHA) * self.success_ema + EMA_ALPHA * s
+        self.spl_ema = spl if self.spl_ema is None else (1 - EMA_ALPHA) * self.spl_ema + EMA_ALPHA * spl
+        self.history.append({"episode": float(self.total_episodes), "success": s, "spl": spl,
+                             "stage": stage_number(self.curriculum)})
+
+    # -- distributed training -------------------------------------------------------------------------------------
+    def enable_sync(self, world_size: int) -> None:
+        """Hold finished episodes for ``sync_episodes`` (a job of ``world_size`` > 1 processes)."""
+        self.world_size = int(world_size)
+
+    def sync_episodes(self) -> int:
+        """Gather the episodes every rank finished since the last call and count them on every rank, in rank order
+        (a collective: every rank calls it once an iteration); returns how many there were."""
+        from .distributed import all_gather_rows, all_sum
+
+        if self.world_size <= 1:
+            return 0
+        rows = torch.tensor(self._pending, dtype=torch.float64).reshape(-1, 2)
+        gathered, _ = all_gather_rows(rows)
+        self.total_steps += all_sum(self._steps_since_sync)
+        self._pending, self._steps_since_sync = [], 0
+        for s, spl in gathered.tolist():
+            self._count_episode(s, spl)
+        return len(gathered)
 
     # -- training state (saved in runner checkpoints) -------------------------------------------------------------
     def training_state(self) -> dict[str, Any]:
