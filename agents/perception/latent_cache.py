@@ -5,7 +5,9 @@ read it from a table instead of rendering (as Matterport3D / R2R agents train on
 features). The table lives beside the VAE checkpoint (``<bundle>/vae/<vae>.latents/``), is keyed by the VAE file's
 sha256, the scene's sha256 and the lattice, is built chunk by chunk with a progress bar (a killed build resumes at
 its last chunk), and is written atomically. Sampled z (the paper's choice) is drawn fresh from (mu, log sigma^2)
-at every step; evaluation and the leaderboard keep rendering for real.
+at every step; evaluation and the leaderboard keep rendering for real. ``open_cache(..., readonly=True)`` memory-maps
+a finished table instead of building or loading it (the ranks of a distributed run share one copy in the page
+cache; rank 0 builds it first).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -67,7 +70,9 @@ class LatentCache:
             raise PerceptionError(f"latent table {table.shape} does not fit the lattice "
                                   f"({lattice.num_nodes} nodes x {lattice.spec.headings} headings)")
         self.lattice = lattice
-        self.table = torch.from_numpy(np.ascontiguousarray(table))
+        with warnings.catch_warnings():  # a read-only memory map: lookups only read it
+            warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
+            self.table = torch.from_numpy(np.ascontiguousarray(table))
         self.flat = self.table.reshape(-1, self.table.shape[2] * self.table.shape[3])  # a view: one row a pose
         self.key = key
         self.path = path
@@ -90,7 +95,8 @@ class LatentCache:
 
     # ---------------------------------------------------------------- on disk
     @classmethod
-    def load(cls, folder: Path, lattice: Lattice, want: dict[str, Any]) -> LatentCache:
+    def load(cls, folder: Path, lattice: Lattice, want: dict[str, Any], mmap: bool = False) -> LatentCache:
+        """The cache in ``folder`` if it was built for ``want``; ``mmap``: memory-mapped read-only, not read."""
         meta_path = folder / "cache.json"
         try:
             found = json.loads(meta_path.read_text())
@@ -102,7 +108,7 @@ class LatentCache:
             raise LatentCacheMismatch(f"latent cache {folder} was built for another {diff}; "
                                       f"rebuild it with --rebuild-cache")
         try:
-            table = np.load(folder / "latents.npy", allow_pickle=False)
+            table = np.load(folder / "latents.npy", allow_pickle=False, mmap_mode="r" if mmap else None)
         except (OSError, ValueError) as exc:
             raise LatentCacheMismatch(f"latent cache {folder}: unreadable latents.npy ({exc}); "
                                       f"rebuild it with --rebuild-cache") from exc
@@ -164,15 +170,20 @@ def build_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, latti
 
 
 def open_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, spec: LatticeSpec | None = None,
-               rebuild: bool = False, progress: bool = True) -> LatentCache:
+               rebuild: bool = False, progress: bool = True, readonly: bool = False) -> LatentCache:
     """The VAE's latent cache for ``bundle``: loaded, built when missing, refused when it does not match.
 
-    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way.
+    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way. ``readonly``: never
+    build, memory-map the finished table (a missing one is an error).
     """
     spec = spec or LatticeSpec()
     lattice = Lattice(bundle.navmap, spec)
     key = cache_key(bundle, vae_file, encoder, spec)
     folder = cache_dir(vae_file)
+    if readonly:
+        if not (folder / "cache.json").is_file():
+            raise LatentCacheMismatch(f"latent cache {folder} is missing (it is built before training starts)")
+        return LatentCache.load(folder, lattice, key, mmap=True)
     if (folder / "cache.json").is_file() and not rebuild:
         return LatentCache.load(folder, lattice, key)
     (folder / "cache.json").unlink(missing_ok=True)  # until the new table is whole, there is no cache
