@@ -32,8 +32,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from benchmark.launch import die_with_launcher
+
+    die_with_launcher()  # a worker of `benchmark run --nproc N`: it dies with its torchrun
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = argv  # the command line, for a command that re-runs itself (benchmark run --nproc N)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

@@ -1,11 +1,18 @@
 """``benchmark run``: scene, episodes and VAE (built or reused), PPO-LSTM training with a curriculum, greedy
 test evaluation, and a run folder ``<data_root>/runs/<name>/`` with config, checkpoints, TensorBoard logs,
-metrics.json, a training-curve PNG and a trajectories PNG."""
+metrics.json, a training-curve PNG and a trajectories PNG.
+
+In a torchrun job (``benchmark run --nproc N``, ``benchmark.launch``) every process runs ``execute``: rank 0 claims
+the run folder and prepares the scene, episodes, VAE and latent cache while the others wait, then every rank
+trains its own envs (seed + rank) in rsl-rl's distributed PPO, and rank 0 alone writes the checkpoints, logs,
+curves, history, manifest, leaderboard entry and metrics. The budget counts the env steps of all ranks.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
 import re
 import time
 from dataclasses import dataclass
@@ -20,11 +27,13 @@ from agents.evaluate import EvalResult, evaluate
 from agents.perception import TwinEncoder, collect, make_config, train_vae, vae_path
 from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
-from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, train_cfg
+from agents.policy import NavRunner, NavVecEnv, PolicyAgent, distributed, latest_checkpoint, train_cfg
 from agents.policy.cached_env import CachedPointNavEnv
+from agents.policy.distributed import World
 from agents.policy.history import write_history
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from agents.policy.vecenv import stage_number
+from benchmark.launch import check_nproc, check_world, in_job, saved_nproc
 from benchmark.presets import OBS_MODES, get_preset
 from benchmark.record import TRAJECTORIES, record_run, test_episodes_path, write_manifest
 from benchmark.rundir import check_free, discard_unstarted, open_train_log
@@ -110,7 +119,8 @@ def run_settings(cfg: dict[str, Any]) -> dict[str, Any]:
     return {"task": cfg.get("task"), "curriculum": cfg.get("curriculum"),
             "preset": (cfg.get("preset") or {}).get("name"), "seed": cfg.get("seed"), "scene": cfg.get("scene"),
             "name": cfg.get("name"), "obs": cfg.get("obs", "rendered"),
-            "env_id": cfg.get("env_id", RUN_DEFAULTS["env_id"]), "budget": cfg.get("budget")}
+            "env_id": cfg.get("env_id", RUN_DEFAULTS["env_id"]), "budget": cfg.get("budget"),
+            "nproc": saved_nproc(cfg)}
 
 
 def check_resume_flags(args: Any, cfg: dict[str, Any], root: Path) -> None:
@@ -134,7 +144,7 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
     """The run folder and its config: new (refusing an existing folder) or, with ``--resume``, the saved one.
 
     ``--budget`` may extend a resumed run; ``--task``, ``--curriculum``, ``--preset``, ``--seed``, ``--scene``,
-    ``--name`` and ``--init`` must agree with it. Unset options take ``RUN_DEFAULTS`` for a new run.
+    ``--name``, ``--nproc`` and ``--init`` must agree with it. Unset options take ``RUN_DEFAULTS`` for a new run.
     """
     if args.resume:
         run_dir = root / "runs" / check_name(args.resume, "run name")
@@ -161,7 +171,8 @@ def run_config(args: Any, root: Path) -> tuple[Path, dict[str, Any]]:
            "seed": opts["seed"], "env_id": opts["env_id"], "budget": int(args.budget or preset["budget"]),
            "preset": preset,
            "obs": obs_mode(args, preset),
-           "init": str(resolve_init(args.init, root)) if args.init else None}
+           "init": str(resolve_init(args.init, root)) if args.init else None,
+           "nproc": distributed.world().size}
     return run_dir, cfg
 
 
@@ -173,19 +184,22 @@ def obs_mode(args: Any, preset: dict[str, Any]) -> str:
     return mode
 
 
-def training_cache(cfg: dict[str, Any], inputs: RunInputs, rebuild: bool = False) -> Any:
-    """The run's latent cache: loaded, built when missing, refused (with the flag that rebuilds it) on mismatch."""
+def training_cache(cfg: dict[str, Any], inputs: RunInputs, rebuild: bool = False, readonly: bool = False) -> Any:
+    """The run's latent cache: loaded, built when missing, refused (with the flag that rebuilds it) on mismatch;
+    ``readonly``: memory-mapped, never built (the ranks of a distributed run once rank 0 has it)."""
     spec = LatticeSpec(float(cfg["preset"]["lattice_spacing"]))
-    return open_cache(inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild)
+    return open_cache(inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild, readonly=readonly)
 
 
-def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cache: bool = False) -> Any:
-    """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg["obs"]`` says."""
-    preset, seed = cfg["preset"], int(cfg["seed"])
+def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cache: bool = False, cache: Any = None,
+                 rank: int = 0) -> Any:
+    """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg["obs"]`` says; rank
+    ``rank`` of a distributed run plays its own episode order (seed + rank)."""
+    preset, seed = cfg["preset"], int(cfg["seed"]) + rank
     if cfg["obs"] == "cached":
         return CachedPointNavEnv(inputs.bundle, load_episodes(inputs.train_path, inputs.bundle),
-                                 training_cache(cfg, inputs, rebuild_cache), preset["num_envs"],
-                                 goal_provider=inputs.curriculum, seed=seed)
+                                 cache if cache is not None else training_cache(cfg, inputs, rebuild_cache),
+                                 preset["num_envs"], goal_provider=inputs.curriculum, seed=seed)
     return make_env(scene=inputs.bundle.name, episodes=inputs.train_path, split="train",
                     env_id=cfg["env_id"], num_envs=preset["rendered_envs"],
                     sensor_width=preset["sensor"], sensor_height=preset["sensor"],
@@ -205,21 +219,70 @@ def announce_schedule(curriculum: Any, cfg: dict[str, Any], sps: float | None = 
 
 
 def _progress_hook(bar: tqdm) -> Any:
+    calls = [0]
+
     def hook(env: NavVecEnv) -> None:
-        bar.update(env.num_envs)
-        if env.total_steps % (env.num_envs * 8) == 0:
+        bar.update(env.num_envs * env.world_size)  # every rank steps in lockstep: the job's steps
+        calls[0] += 1
+        if calls[0] % 8 == 0:
             bar.set_postfix(ep=env.total_episodes, succ=f"{env.success_ema or 0:.2f}",
                             spl=f"{env.spl_ema or 0:.2f}", stage=int(stage_number(env.curriculum)), refresh=False)
     return hook
 
 
+def plan_processes(args: Any) -> tuple[int, str]:
+    """How many processes ``benchmark run`` starts (``--nproc``, else a resumed run's own count, else 1) and the
+    run's name, after every check ``execute`` makes before it writes anything (bad options fail here, once)."""
+    _, cfg = run_config(args, data_root(args.data_root))
+    nproc = getattr(args, "nproc", None) or (saved_nproc(cfg) if args.resume else 1)
+    check_nproc(nproc, bool(getattr(args, "force", False)), getattr(args, "device", None) or "cpu")
+    return nproc, cfg["name"]
+
+
+def training_device(name: str | None, w: World) -> str:
+    """``--device``: ``cpu`` (default) or ``cuda`` (``cuda:<LOCAL_RANK>``: one GPU per process)."""
+    name = name or "cpu"
+    if name not in ("cpu", "cuda"):
+        raise AstarNavError(f"unknown --device {name!r}; choose cpu or cuda")
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise AstarNavError("--device cuda: torch sees no CUDA GPU on this machine (a CPU-only torch wheel, or "
+                                "no driver); train with --device cpu")
+        return f"cuda:{w.local_rank}"
+    return "cpu"
+
+
 def execute(args: Any) -> dict[str, Any]:
-    """The main job; returns the metrics written to metrics.json."""
+    """The main job; returns the metrics written to metrics.json (on rank 0; another rank of a torchrun job
+    returns ``{"rank": r, "run_dir": ...}`` once it has trained)."""
     t0 = time.time()
     root = data_root(args.data_root)
-    run_dir, cfg = run_config(args, root)
-    with discard_unstarted(run_dir):
-        return _run(run_dir, cfg, root, t0, bool(getattr(args, "rebuild_cache", False)))
+    rebuild = bool(getattr(args, "rebuild_cache", False))
+    nproc = getattr(args, "nproc", None)
+    w = distributed.world()
+    if in_job():
+        check_world(nproc, w.size)
+    elif nproc not in (None, 1):
+        raise AstarNavError(f"--nproc {nproc}: execute() runs in one process; `benchmark run --nproc {nproc}` "
+                            "starts the torchrun job")
+    device = training_device(getattr(args, "device", None), w)
+    if not w.distributed:
+        run_dir, cfg = run_config(args, root)
+        check_world(None, 1, saved_nproc(cfg))
+        with discard_unstarted(run_dir):
+            return _run(run_dir, cfg, root, t0, rebuild, device)
+    distributed.init(device)
+    try:
+        def claim() -> tuple[Path, dict[str, Any]]:
+            run_dir, cfg = run_config(args, root)
+            check_world(None, w.size, saved_nproc(cfg))
+            return run_dir, cfg
+
+        run_dir, cfg = distributed.share_from_main(claim, "set up the run")
+        with discard_unstarted(run_dir) if w.main else contextlib.nullcontext():
+            return _run(run_dir, cfg, root, t0, rebuild, device, w)
+    finally:
+        distributed.shutdown()
 
 
 @dataclass
@@ -257,41 +320,83 @@ def prepare_inputs(cfg: dict[str, Any], root: Path, announce: bool = True) -> Ru
     return RunInputs(bundle, curriculum, train_path, test_path, vae_file, encoder)
 
 
-def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cache: bool = False) -> dict[str, Any]:
+def load_inputs(cfg: dict[str, Any], root: Path) -> RunInputs:
+    """The inputs ``prepare_inputs`` made for ``cfg``, read back without building anything (the ranks of a
+    distributed run other than 0, once rank 0 has prepared them)."""
+    preset = cfg["preset"]
+    bundle = SceneBundle.load(cfg["scene"], root)
+    if bundle.sha256 != cfg.get("scene_sha256"):
+        raise AstarNavError(f"scene {bundle.name!r} changed while the run was being prepared "
+                            f"(sha256 {bundle.sha256[:12]}, the run's {str(cfg.get('scene_sha256'))[:12]})")
+    curriculum = make_curriculum(cfg["curriculum"], bundle.navmap, scale=preset["curriculum_scale"])
+    vae_file = Path(cfg["vae"])
+    encoder = TwinEncoder.load(vae_file, use_mu=preset.get("policy_use_mu"))
+    return RunInputs(bundle, curriculum, Path(cfg["train_episodes"]), Path(cfg["test_episodes"]), vae_file, encoder)
+
+
+def _prepare(run_dir: Path, cfg: dict[str, Any], root: Path, rebuild_cache: bool, w: World
+             ) -> tuple[dict[str, Any], RunInputs, Any]:
+    """Scene, episodes, VAE, run folder with config.json and latent cache: made once (rank 0), then read by all.
+
+    Returns the config (with the prepared paths), the inputs and the latent cache (None on the rendered path)."""
+    made: dict[str, Any] = {}
+
+    def prepare() -> dict[str, Any]:
+        made["inputs"] = inputs = prepare_inputs(cfg, root)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json(run_dir / "config.json", cfg)
+        if cfg["obs"] == "cached":  # built (or checked) once, before any rank trains on it
+            made["cache"] = training_cache(cfg, inputs, rebuild_cache)
+        return cfg
+
+    cfg = distributed.share_from_main(prepare, "prepare the scene, episodes, VAE and latent cache")
+    inputs = made.get("inputs") or load_inputs(cfg, root)
+    cache = made.get("cache")
+    if cache is None and cfg["obs"] == "cached":
+        cache = training_cache(cfg, inputs, readonly=True)
+    return cfg, inputs, cache
+
+
+def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cache: bool = False,
+         device: str = "cpu", w: World | None = None) -> dict[str, Any]:
+    w = w or World()
     preset, seed = cfg["preset"], int(cfg["seed"])
     require_render_device()
-    torch.manual_seed(seed)
-    np.random.seed(seed)
-    inputs = prepare_inputs(cfg, root)
+    torch.manual_seed(seed + w.rank)
+    np.random.seed(seed + w.rank)
+    cfg, inputs, cache = _prepare(run_dir, cfg, root, rebuild_cache, w)
     bundle, curriculum, encoder, vae_file = inputs.bundle, inputs.curriculum, inputs.encoder, inputs.vae_file
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(run_dir / "config.json", cfg)
     t_prep = time.time()
 
-    env = training_env(cfg, inputs, root, rebuild_cache)
+    env = training_env(cfg, inputs, root, rebuild_cache, cache=cache, rank=w.rank)
     if preset.get("torch_threads"):
         torch.set_num_threads(int(preset["torch_threads"]))
-    per_it = env.num_envs * preset["num_steps_per_env"]
-    total_its = max(1, math.ceil(cfg["budget"] / per_it))
-    bar = tqdm(total=total_its * per_it, desc=f"train {cfg['name']}", unit="step", dynamic_ncols=True)
-    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed)
+    per_it = env.num_envs * preset["num_steps_per_env"]  # one rank's steps per iteration
+    total_its = max(1, math.ceil(cfg["budget"] / (per_it * w.size)))
+    bar = tqdm(total=total_its * per_it * w.size, desc=f"train {cfg['name']}", unit="step", dynamic_ncols=True,
+               disable=not w.main)
+    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed + w.rank)
     rl_cfg = train_cfg(env.num_actions, preset["num_steps_per_env"], preset["save_interval"],
                        ppo=preset["ppo"], run_name=cfg["name"])
-    meta = {"preset": preset["name"], "scene": bundle.name, "task": cfg["task"]}
-    with open_train_log(run_dir) as log, contextlib.redirect_stdout(log):
-        runner = NavRunner(vec, rl_cfg, run_dir, meta=meta)
+    meta = {"preset": preset["name"], "scene": bundle.name, "task": cfg["task"], "nproc": w.size}
+    log = open_train_log(run_dir) if w.main else open(os.devnull, "w")  # the other ranks only train
+    with log, contextlib.redirect_stdout(log):
+        runner = NavRunner(vec, rl_cfg, run_dir, device=device, meta=meta)
         last = latest_checkpoint(run_dir / "checkpoints")
         if last is not None:
             runner.load(last)
         elif cfg.get("init"):
             runner.load(cfg["init"], resume=False)
-        bar.update(runner.current_learning_iteration * per_it)
+        bar.update(runner.current_learning_iteration * per_it * w.size)
         remaining = total_its - runner.current_learning_iteration
         if remaining > 0:
             runner.learn(remaining)
     bar.close()
     vec.close()
     t_train = time.time()
+    distributed.shutdown()  # training is the only collective part: rank 0 evaluates alone
+    if not w.main:
+        return {"rank": w.rank, "run_dir": str(run_dir)}
 
     torch.set_num_threads(1)  # evaluation renders: lavapipe needs the other core
     write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
@@ -323,7 +428,7 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
         "test_episodes": result.episodes,
         "train": {"iterations": runner.current_learning_iteration + 1, "steps": vec.total_steps,
                   "episodes": vec.total_episodes, "success_ema": vec.success_ema, "spl_ema": vec.spl_ema,
-                  "curriculum": curriculum.stage_info()},
+                  "curriculum": curriculum.stage_info(), "processes": w.size, "device": device},
         "checkpoint": str(runner.last_checkpoint),
         "seconds": {"prepare": t_prep - t0, "train": t_train - t_prep, "eval": time.time() - t_train,
                     "total": time.time() - t0},

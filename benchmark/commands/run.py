@@ -30,13 +30,26 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                         "rendered (SAPIEN cameras every step)")
     p.add_argument("--rebuild-cache", action="store_true",
                    help="rebuild the scene's latent cache even if one exists (e.g. after retraining the VAE)")
+    p.add_argument("--nproc", type=positive_int, default=None, metavar="N",
+                   help="training processes on this machine, started through torchrun (default 1; with --resume: "
+                        "the run's own); at most the CPU cores (see --force), or the GPUs with --device cuda")
+    p.add_argument("--force", action="store_true", help="allow --nproc above the number of CPU cores")
+    p.add_argument("--device", default=None, choices=("cpu", "cuda"),
+                   help="where PPO trains: cpu (default) or cuda (each process on GPU LOCAL_RANK; NCCL between them)")
     p.set_defaults(func=handle)
 
 
 def handle(args: argparse.Namespace) -> int:
-    from benchmark.run import execute
+    from benchmark import launch
+    from benchmark.run import execute, plan_processes
 
+    if not launch.in_job():  # this command, not a worker of a torchrun job
+        nproc, name = plan_processes(args)
+        if nproc > 1:
+            return launch.launch(list(args.argv), nproc, name)
     metrics = execute(args)
+    if "test" not in metrics:  # a rank other than 0: it trained, rank 0 reports
+        return 0
     test = metrics["test"]
     secs = metrics["seconds"]["total"]
     print(f"test SPL {test.get('spl', 0.0):.3f}  success {test.get('success', 0.0):.3f}  "
