@@ -16,11 +16,19 @@ INSTALL_HINT = (
 )
 
 
+ICD_DIRS = (Path("/usr/share/vulkan/icd.d"), Path("/etc/vulkan/icd.d"))  # where drivers put their Vulkan ICDs
+
+
+def nvidia_present() -> bool:
+    """An NVIDIA Vulkan ICD (in the system or the container toolkit's folder) or an NVIDIA device node."""
+    if any(d.is_dir() and any(d.glob("nvidia*.json")) for d in ICD_DIRS):
+        return True
+    return any(Path("/dev").glob("nvidia[0-9]*"))
+
+
 def configure_vulkan() -> None:
     """Point Vulkan at lavapipe when no ICD is chosen and no GPU driver is installed (before ``import sapien``)."""
-    if "VK_ICD_FILENAMES" in os.environ or Path("/usr/share/vulkan/icd.d/nvidia_icd.json").exists():
-        return
-    if Path("/dev/nvidia0").exists():
+    if "VK_ICD_FILENAMES" in os.environ or nvidia_present():
         return
     if LAVAPIPE_ICD.exists():
         os.environ["VK_ICD_FILENAMES"] = str(LAVAPIPE_ICD)

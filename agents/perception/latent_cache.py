@@ -82,12 +82,29 @@ class LatentCache:
         return int(self.table.shape[-1])
 
     @property
+    def device(self) -> torch.device:
+        return self.table.device
+
+    def to(self, device: torch.device | str) -> LatentCache:
+        """This cache with its table on ``device`` (itself when it is there already); lookups run there."""
+        device = torch.device(device)
+        if device == self.table.device:
+            return self
+        moved = LatentCache.__new__(LatentCache)
+        moved.lattice, moved.key, moved.path = self.lattice, self.key, self.path
+        moved.table = self.table.to(device)
+        moved.flat = moved.table.reshape(self.flat.shape)
+        return moved
+
+    @property
     def nbytes(self) -> int:
         return int(self.table.numel() * self.table.element_size())
 
     def lookup(self, xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-        """(N, 4, Nz) float32 (mu_rgb, logvar_rgb, mu_depth, logvar_depth) at poses (N, 2), (N,)."""
-        ids, heads, w = self.lattice.weights(xy.cpu(), yaw.cpu())
+        """(N, 4, Nz) float32 (mu_rgb, logvar_rgb, mu_depth, logvar_depth) at poses (N, 2), (N,), on the table's
+        device."""
+        dev = self.table.device
+        ids, heads, w = self.lattice.weights(xy.to(dev), yaw.to(dev))
         n, h = len(ids), self.lattice.spec.headings
         rows = self.flat.index_select(0, (ids[:, :, None] * h + heads[:, None, :]).reshape(-1))  # (N*8, 4*Nz)
         out = torch.bmm(w.reshape(n, 1, -1), rows.float().reshape(n, w.shape[1] * w.shape[2], -1))
@@ -120,7 +137,7 @@ def _encode_chunk(encoder: TwinEncoder, rgb: np.ndarray, depth: np.ndarray) -> n
     out = []
     for k in range(0, len(rgb), ENCODE_BATCH):
         (mu_r, lv_r), (mu_d, lv_d) = encoder.encode_dist(rgb[k:k + ENCODE_BATCH], depth[k:k + ENCODE_BATCH])
-        out.append(torch.stack([mu_r, lv_r, mu_d, lv_d], dim=1).to(torch.float16).numpy())
+        out.append(torch.stack([mu_r, lv_r, mu_d, lv_d], dim=1).to(torch.float16).cpu().numpy())  # (a GPU encoder)
     return np.concatenate(out)
 
 

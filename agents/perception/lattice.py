@@ -68,6 +68,15 @@ class Lattice:
         self._origin_t = torch.from_numpy(self.origin)
         self._da, self._db = torch.tensor([0, 1, 0, 1]), torch.tensor([0, 0, 1, 1])
 
+    def _tables(self, dev: torch.device) -> tuple[torch.Tensor, ...]:
+        """The index tables on ``dev`` (copied there once)."""
+        if dev.type == "cpu":
+            return self._grid_t, self._nearest_t, self._da, self._db, self._origin_t
+        on = self.__dict__.setdefault("_on_device", {})
+        if dev not in on:
+            on[dev] = tuple(t.to(dev) for t in (self._grid_t, self._nearest_t, self._da, self._db, self._origin_t))
+        return on[dev]
+
     @property
     def num_nodes(self) -> int:
         return len(self.nodes_ab)
@@ -79,8 +88,8 @@ class Lattice:
     def weights(self, xy: torch.Tensor, yaw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """For poses (N, 2), (N,): node ids (N, 4), heading ids (N, 2) and weights (N, 4, 2) summing to 1."""
         dev = xy.device
-        grid, nearest, da, db = (t.to(dev) for t in (self._grid_t, self._nearest_t, self._da, self._db))
-        u = (xy.double() - self._origin_t.to(dev)) / (self.stride * self.navmap.resolution)
+        grid, nearest, da, db, origin = self._tables(dev)
+        u = (xy.double() - origin) / (self.stride * self.navmap.resolution)
         a0 = torch.floor(u).long()
         f = (u - a0).float()
         a, b = a0[:, :1] + da, a0[:, 1:] + db

@@ -5,7 +5,9 @@ step's visual observation is the VAE posterior of the agent's pose, interpolated
 ``agents.perception.LatentCache``. The interface is ``tasks.make_env``'s (reset, step with auto-reset,
 ``info["episode"]`` on finished envs), with ``obs["posterior"]`` (N, 4, Nz) in place of ``rgb`` and ``depth``,
 so ``NavVecEnv`` trains on it unchanged. Start yaws snap to the cache's 10 deg headings, where the 10 deg turns
-keep them, so the heading lookup is exact; evaluation renders for real.
+keep them, so the heading lookup is exact; evaluation renders for real. ``device`` (default the CPU) holds the
+agents' state and the latent table (``scripts/gpu_check.sh`` runs it on CUDA); what ``NavVecEnv`` hands rsl-rl
+stays on the CPU.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ class CachedPointNavEnv:
 
     def __init__(self, bundle: SceneBundle, episodes: list[Episode], cache: LatentCache, num_envs: int,
                  goal_provider: GoalProvider | None = None, stop_action: bool = False, seed: int = 0,
-                 shuffle: bool = True, snap_yaw: bool = True) -> None:
+                 shuffle: bool = True, snap_yaw: bool = True, device: torch.device | str = "cpu") -> None:
         if num_envs < 1:
             raise TaskError(f"num_envs must be >= 1, got {num_envs}")
         if not episodes:
@@ -43,15 +45,15 @@ class CachedPointNavEnv:
         self.bundle = bundle
         self.navmap = bundle.navmap
         self.episodes = episodes
-        self.cache = cache
+        self.device = torch.device(device)
+        self.cache = cache.to(self.device)
         self.num_envs = int(num_envs)
         self.stop_action = bool(stop_action)
         self.num_actions = 4 if stop_action else 3
         self.max_episode_steps = MAX_EPISODE_STEPS
-        self.device = torch.device("cpu")
         self.goal_provider = goal_provider or FinalGoalProvider()
         self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY)
-        self.steps = torch.zeros(self.num_envs)
+        self.steps = torch.zeros(self.num_envs, device=self.device)
         self.snap_yaw = snap_yaw
         self.order = EpisodeOrder(len(episodes), shuffle, seed)
         self._yaw_step = 2 * math.pi / cache.lattice.spec.headings
@@ -79,7 +81,7 @@ class CachedPointNavEnv:
     def step(self, actions: Any) -> tuple[dict, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         """One step of every agent; finished ones report ``info["episode"]`` and start a new episode."""
         core = self.core
-        reward = core.step(check_actions(actions, self.num_envs, self.num_actions)).clone()
+        reward = core.step(check_actions(actions, self.num_envs, self.num_actions, self.device)).clone()
         self.steps += 1
         term = core.success | (core.stopped & ~core.success if self.stop_action else torch.zeros_like(core.success))
         trunc = (self.steps >= self.max_episode_steps) & ~term
