@@ -21,7 +21,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 from typing import Any
 
 from scene_import.errors import AstarNavError
@@ -90,8 +89,9 @@ def die_with_launcher() -> None:
 
 def torchrun_argv(nproc: int) -> list[str]:
     """The torchrun command that starts ``nproc`` workers (``benchmark.worker``) on this machine."""
-    return [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={nproc}",
-            "--max-restarts=0", "-m", "benchmark.worker"]
+    from agents.policy.distributed import torchrun_command
+
+    return torchrun_command(nproc, "benchmark.worker")
 
 
 def _torchrun_setup(argv: list[str], nproc: int) -> Any:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -73,6 +74,13 @@ def world() -> World:
         raise DistributedError(f"inconsistent torchrun environment: RANK={rank}, LOCAL_RANK={local}, "
                                f"WORLD_SIZE={size} (need 0 <= RANK < WORLD_SIZE)")
     return World(rank, size, local)
+
+
+def torchrun_command(nproc: int, module: str, args: tuple[str, ...] = ()) -> list[str]:
+    """``python -m torch.distributed.run`` starting ``nproc`` processes of ``python -m module args`` on this machine
+    (c10d rendezvous on a free local port, no restarts: a failed process fails the job)."""
+    return [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={nproc}",
+            "--max-restarts=0", "-m", module, *args]
 
 
 def timeout_s() -> float:

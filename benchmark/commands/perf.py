@@ -1,4 +1,5 @@
-"""``benchmark perf``: one table of speed figures measured in one run (render, env, planner, encoder, training)."""
+"""``benchmark perf``: one table of speed figures measured in one run (render, env, planner, encoder, training,
+training with 1 and 2 processes)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,13 @@ SECTIONS = (
     ("planner", "curricula.perf", "planner_perf_rows"),
     ("encoder", "agents.perception.perf", "encoder_perf_rows"),
     ("training", "agents.policy.perf", "training_perf_rows"),
+    ("distributed", "agents.policy.dist_perf", "distributed_perf_rows"),
 )
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser("perf", parents=[common], help="measure render, env, planner, encoder and training speed")
+    p = sub.add_parser("perf", parents=[common],
+                       help="measure render, env, planner, encoder and training speed (1 and 2 processes)")
     p.add_argument("--only", nargs="+", choices=[s[0] for s in SECTIONS], help="sections to run (default: all)")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table (for the README)")
     p.add_argument("--json", default=None, metavar="FILE", type=new_output_file,
