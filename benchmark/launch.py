@@ -1,12 +1,14 @@
-"""``benchmark run --nproc N``: N training processes on this machine through ``torchrun``.
+"""``benchmark run --nproc N``: N training processes on this machine through torch's elastic launcher.
 
-The command re-runs itself under ``python -m torch.distributed.run --standalone --nproc-per-node N -m
-benchmark.worker`` (c10d rendezvous on a free local port, no restarts), its command line in ``ASTARNAV_WORKER_ARGV``
-(torchrun would read options such as ``--nproc`` as abbreviations of its own); every process then sees torchrun's
-``WORLD_SIZE`` and trains its rank (``benchmark.run``). Processes die with the command: torchrun gets SIGTERM when
-the command dies (Linux parent-death signal) and stops its workers; each worker gets SIGTERM when torchrun dies.
-Several machines: start torchrun on each yourself with ``-m benchmark.cli run ...`` (the README gives the command;
-leave ``--nproc`` out there, torchrun's ``WORLD_SIZE`` is the number of processes).
+The command becomes torchrun's agent itself (``torch.distributed.launcher.api.elastic_launch``, what ``torchrun
+--standalone --nproc-per-node N --max-restarts 0`` runs: c10d rendezvous on a free local port, no restarts) and
+starts N workers ``python -m benchmark.worker``, its command line in ``ASTARNAV_WORKER_ARGV`` (torchrun would read
+options such as ``--nproc`` as abbreviations of its own). Every worker sees ``WORLD_SIZE`` and trains its rank
+(``benchmark.run``). A worker that fails makes the agent stop the others (SIGTERM, then SIGKILL after 30 s) and the
+command fail with one error naming the rank; SIGTERM or Ctrl-C on the command stops them the same way, and each
+worker dies with the command if it is killed outright (Linux parent-death signal). Several machines: start
+torchrun on each yourself with ``-m benchmark.cli run ...`` (the README gives the command; leave ``--nproc`` out
+there, torchrun's ``WORLD_SIZE`` is the number of processes).
 
 The number of processes is checked before anything runs: at least 1, at most ``os.cpu_count()`` on the CPU
 (``--force`` allows more) or the number of GPUs with ``--device cuda``; a job whose ``WORLD_SIZE`` is not
@@ -20,12 +22,13 @@ import ctypes
 import json
 import os
 import signal
-import subprocess
+import sys
+from collections.abc import Iterator
 from typing import Any
 
 from scene_import.errors import AstarNavError
 
-LAUNCHER_PID = "ASTARNAV_TORCHRUN_PID"  # set for the workers: the torchrun process they must die with
+LAUNCHER_PID = "ASTARNAV_LAUNCHER_PID"  # set for the workers: the process they must die with
 WORKER_ARGV = "ASTARNAV_WORKER_ARGV"  # the workers' command line (JSON list), read by benchmark.worker
 _PR_SET_PDEATHSIG = 1
 
@@ -71,53 +74,57 @@ def check_world(nproc: int | None, world_size: int, resumed: int | None = None) 
                             "budget's iteration count depend on it")
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+def _die_with_parent() -> None:
     """Ask Linux to SIGTERM this process when its parent dies (best effort: without glibc it outlives it)."""
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def die_with_launcher() -> None:
-    """In a worker that ``launch`` started: SIGTERM when torchrun dies; exit now if it already has."""
+    """In a worker that ``launch`` started: SIGTERM when the command dies; exit now if it already has."""
     pid = os.environ.get(LAUNCHER_PID)
     if not pid:
         return
     _die_with_parent()
-    if str(os.getppid()) != pid:  # torchrun died before the death signal was armed
+    if str(os.getppid()) != pid:  # the command died before the death signal was armed
         os._exit(143)
 
 
-def torchrun_argv(nproc: int) -> list[str]:
-    """The torchrun command that starts ``nproc`` workers (``benchmark.worker``) on this machine."""
-    from agents.policy.distributed import torchrun_command
-
-    return torchrun_command(nproc, "benchmark.worker")
-
-
-def _torchrun_setup(argv: list[str], nproc: int) -> Any:
-    """What the torchrun process does before it starts: die with this command, tell its workers its pid (so that
-    each can check it is still there when it arms its own death signal) and their command line, and give each one
-    OpenMP thread per core it has."""
-    def setup() -> None:  # pragma: no cover - runs in the child between fork and exec
-        os.environ[LAUNCHER_PID] = str(os.getpid())
-        os.environ[WORKER_ARGV] = json.dumps(argv)
-        os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // nproc)))
-        _die_with_parent()
-    return setup
+@contextlib.contextmanager
+def _worker_environment(argv: list[str], nproc: int) -> Iterator[None]:
+    """The variables the workers inherit (this process's pid, their command line, OpenMP threads), then unset."""
+    extra = {LAUNCHER_PID: str(os.getpid()), WORKER_ARGV: json.dumps(argv)}
+    if "OMP_NUM_THREADS" not in os.environ:  # what torchrun sets: the cores shared out, at least one each
+        extra["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // nproc))
+    os.environ.update(extra)
+    try:
+        yield
+    finally:
+        for key in extra:
+            os.environ.pop(key, None)
 
 
 def launch(argv: list[str], nproc: int, run_name: str | None = None) -> int:
-    """Run ``benchmark <argv>`` under torchrun with ``nproc`` processes; 0 on success, else AstarNavError."""
-    proc = subprocess.Popen(torchrun_argv(nproc), preexec_fn=_torchrun_setup(argv, nproc))
-    try:
-        code = proc.wait()
-    except KeyboardInterrupt:  # torchrun has the signal too (same process group): let it stop its workers
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=60)
-        raise
-    if code != 0:
-        resume = f"; if it wrote checkpoints, continue it with `benchmark run --resume {run_name}`" if run_name else ""
-        raise AstarNavError(f"training with {nproc} processes failed (torchrun exit code {code}): a process "
-                            f"stopped and torchrun ended the others; the first failure is reported above "
-                            f"(torchrun's 'Root Cause' names its rank){resume}")
+    """Run ``benchmark <argv>`` as ``nproc`` processes (this one their agent); 0 on success, else AstarNavError."""
+    import uuid
+
+    from torch.distributed.elastic.multiprocessing.api import SignalException
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.launcher.api import LaunchConfig, elastic_launch
+
+    config = LaunchConfig(min_nodes=1, max_nodes=1, nproc_per_node=nproc, run_id=str(uuid.uuid4()),
+                          rdzv_backend="c10d", rdzv_endpoint="localhost:0", max_restarts=0, monitor_interval=0.5)
+    resume = f"; if it wrote checkpoints, continue it with `benchmark run --resume {run_name}`" if run_name else ""
+    with _worker_environment(argv, nproc):
+        try:
+            elastic_launch(config, entrypoint=sys.executable)("-m", "benchmark.worker")
+        except ChildFailedError as exc:
+            rank, failure = exc.get_first_failure()
+            how = (f"was killed by {failure.signal_name()}" if failure.exitcode < 0
+                   else f"exited with code {failure.exitcode} (its error is printed above)")
+            raise AstarNavError(f"training with {nproc} processes failed: rank {rank} {how}; the other processes "
+                                f"were stopped{resume}") from None
+        except SignalException as exc:
+            raise AstarNavError(f"stopped by {exc.sigval.name}: the {nproc} training processes were ended{resume}"
+                                ) from None
     return 0

@@ -18,13 +18,13 @@ import pytest
 from agents.policy import distributed
 from agents.policy.distributed import DistributedError, World
 from benchmark.cli import main as cli_main
-from benchmark.launch import check_nproc, check_world, torchrun_argv
+from benchmark.launch import WORKER_ARGV, _worker_environment, check_nproc, check_world
 from scene_import.errors import AstarNavError
 from tests.dist_worker import STOP_AFTER
 
 REPO = Path(__file__).resolve().parents[1]
 ENVS, STEPS = 4, 16  # tests.dist_worker: envs per rank, steps per env and iteration
-JOB_VARS = ("WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT", "ASTARNAV_TORCHRUN_PID")
+JOB_VARS = ("WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT", "ASTARNAV_LAUNCHER_PID")
 
 
 @pytest.fixture
@@ -118,12 +118,14 @@ def test_outside_a_job_nothing_is_shared_or_started(no_job):
     assert not torch_distributed_initialized()
 
 
-def test_the_launcher_hides_the_benchmark_options_from_torchrun(no_job, capsys):
+def test_the_workers_get_the_command_line_in_their_environment_not_as_arguments(no_job, capsys):
     from benchmark import worker
 
-    cmd = torchrun_argv(2)
-    assert cmd[1:3] == ["-m", "torch.distributed.run"] and "--nproc-per-node=2" in cmd
-    assert cmd[-2:] == ["-m", "benchmark.worker"]  # the command line travels in ASTARNAV_WORKER_ARGV
+    no_job.delenv(WORKER_ARGV, raising=False)
+    with _worker_environment(["run", "--nproc", "2"], 2):  # torchrun would take --nproc for --nproc-per-node
+        assert json.loads(os.environ[WORKER_ARGV]) == ["run", "--nproc", "2"]
+        assert os.environ["ASTARNAV_LAUNCHER_PID"] == str(os.getpid())
+    assert WORKER_ARGV not in os.environ and "ASTARNAV_LAUNCHER_PID" not in os.environ
     assert worker.main() == 2 and "benchmark run --nproc N" in capsys.readouterr().err
 
 
@@ -195,3 +197,18 @@ def test_two_gloo_ranks_train_in_step_and_a_lost_rank_ends_the_other(tmp_path):
     assert code == 2, err
     assert "distributed training failed on rank 0 of 2" in err and "Timed out" in err
     assert 8 <= after_s < 50, f"rank 0 ended {after_s:.0f} s after rank 1 hung (timeout 10 s)"
+
+
+@pytest.mark.slow
+def test_benchmark_run_nproc_2_fails_as_one_when_rank_0_cannot_prepare(no_job, tmp_path, capsys):
+    """The real launcher (torch's elastic agent in this process, 2 workers): rank 0's preparation error reaches
+    rank 1, both exit, the command fails with one error naming the rank, and no run folder is left."""
+    root = tmp_path / "data"
+    t = time.time()
+    argv = ["run", "--nproc", "2", "--preset", "smoke", "--scene", "no-such-home", "--name", "r", "--data-root",
+            str(root)]
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "training with 2 processes failed: rank" in err and "exited with code 2" in err
+    assert time.time() - t < 120
+    assert not (root / "runs" / "r").exists()
