@@ -184,11 +184,14 @@ def obs_mode(args: Any, preset: dict[str, Any]) -> str:
     return mode
 
 
-def training_cache(cfg: dict[str, Any], inputs: RunInputs, rebuild: bool = False, readonly: bool = False) -> Any:
+def training_cache(cfg: dict[str, Any], inputs: RunInputs, rebuild: bool = False, readonly: bool = False,
+                   mmap: bool = False) -> Any:
     """The run's latent cache: loaded, built when missing, refused (with the flag that rebuilds it) on mismatch;
-    ``readonly``: memory-mapped, never built (the ranks of a distributed run once rank 0 has it)."""
+    ``mmap``: memory-mapped rather than read; ``readonly``: memory-mapped, never built (the ranks of a distributed
+    run, once rank 0 has it)."""
     spec = LatticeSpec(float(cfg["preset"]["lattice_spacing"]))
-    return open_cache(inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild, readonly=readonly)
+    return open_cache(inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild, readonly=readonly,
+                      mmap=mmap)
 
 
 def training_env(cfg: dict[str, Any], inputs: RunInputs, root: Path, rebuild_cache: bool = False, cache: Any = None,
@@ -345,8 +348,8 @@ def _prepare(run_dir: Path, cfg: dict[str, Any], root: Path, rebuild_cache: bool
         made["inputs"] = inputs = prepare_inputs(cfg, root)
         run_dir.mkdir(parents=True, exist_ok=True)
         write_json(run_dir / "config.json", cfg)
-        if cfg["obs"] == "cached":  # built (or checked) once, before any rank trains on it
-            made["cache"] = training_cache(cfg, inputs, rebuild_cache)
+        if cfg["obs"] == "cached":  # built (or checked) once, before any rank trains on it; shared when mapped
+            made["cache"] = training_cache(cfg, inputs, rebuild_cache, mmap=w.distributed)
         return cfg
 
     cfg = distributed.share_from_main(prepare, "prepare the scene, episodes, VAE and latent cache")

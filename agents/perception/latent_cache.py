@@ -5,9 +5,9 @@ read it from a table instead of rendering (as Matterport3D / R2R agents train on
 features). The table lives beside the VAE checkpoint (``<bundle>/vae/<vae>.latents/``), is keyed by the VAE file's
 sha256, the scene's sha256 and the lattice, is built chunk by chunk with a progress bar (a killed build resumes at
 its last chunk), and is written atomically. Sampled z (the paper's choice) is drawn fresh from (mu, log sigma^2)
-at every step; evaluation and the leaderboard keep rendering for real. ``open_cache(..., readonly=True)`` memory-maps
-a finished table instead of building or loading it (the ranks of a distributed run share one copy in the page
-cache; rank 0 builds it first).
+at every step; evaluation and the leaderboard keep rendering for real. ``open_cache(..., mmap=True)`` memory-maps the
+table read-only instead of reading it, ``readonly=True`` also never builds it (the ranks of a distributed run share
+one copy in the page cache; rank 0 builds it first).
 """
 
 from __future__ import annotations
@@ -187,11 +187,12 @@ def build_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, latti
 
 
 def open_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, spec: LatticeSpec | None = None,
-               rebuild: bool = False, progress: bool = True, readonly: bool = False) -> LatentCache:
+               rebuild: bool = False, progress: bool = True, readonly: bool = False, mmap: bool = False
+               ) -> LatentCache:
     """The VAE's latent cache for ``bundle``: loaded, built when missing, refused when it does not match.
 
-    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way. ``readonly``: never
-    build, memory-map the finished table (a missing one is an error).
+    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way. ``mmap``: memory-map the
+    table read-only instead of reading it; ``readonly``: that, and never build (a missing cache is an error).
     """
     spec = spec or LatticeSpec()
     lattice = Lattice(bundle.navmap, spec)
@@ -202,7 +203,7 @@ def open_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, spec: 
             raise LatentCacheMismatch(f"latent cache {folder} is missing (it is built before training starts)")
         return LatentCache.load(folder, lattice, key, mmap=True)
     if (folder / "cache.json").is_file() and not rebuild:
-        return LatentCache.load(folder, lattice, key)
+        return LatentCache.load(folder, lattice, key, mmap=mmap)
     (folder / "cache.json").unlink(missing_ok=True)  # until the new table is whole, there is no cache
     build_cache(bundle, vae_file, encoder, lattice, key, folder, progress)
-    return LatentCache.load(folder, lattice, key)
+    return LatentCache.load(folder, lattice, key, mmap=mmap)
