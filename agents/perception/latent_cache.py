@@ -5,7 +5,9 @@ read it from a table instead of rendering (as Matterport3D / R2R agents train on
 features). The table lives beside the VAE checkpoint (``<bundle>/vae/<vae>.latents/``), is keyed by the VAE file's
 sha256, the scene's sha256 and the lattice, is built chunk by chunk with a progress bar (a killed build resumes at
 its last chunk), and is written atomically. Sampled z (the paper's choice) is drawn fresh from (mu, log sigma^2)
-at every step; evaluation and the leaderboard keep rendering for real.
+at every step; evaluation and the leaderboard keep rendering for real. ``open_cache(..., mmap=True)`` memory-maps the
+table read-only instead of reading it, ``readonly=True`` also never builds it (the ranks of a distributed run share
+one copy in the page cache; rank 0 builds it first).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -67,7 +70,9 @@ class LatentCache:
             raise PerceptionError(f"latent table {table.shape} does not fit the lattice "
                                   f"({lattice.num_nodes} nodes x {lattice.spec.headings} headings)")
         self.lattice = lattice
-        self.table = torch.from_numpy(np.ascontiguousarray(table))
+        with warnings.catch_warnings():  # a read-only memory map: lookups only read it
+            warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
+            self.table = torch.from_numpy(np.ascontiguousarray(table))
         self.flat = self.table.reshape(-1, self.table.shape[2] * self.table.shape[3])  # a view: one row a pose
         self.key = key
         self.path = path
@@ -77,12 +82,29 @@ class LatentCache:
         return int(self.table.shape[-1])
 
     @property
+    def device(self) -> torch.device:
+        return self.table.device
+
+    def to(self, device: torch.device | str) -> LatentCache:
+        """This cache with its table on ``device`` (itself when it is there already); lookups run there."""
+        device = torch.device(device)
+        if device == self.table.device:
+            return self
+        moved = LatentCache.__new__(LatentCache)
+        moved.lattice, moved.key, moved.path = self.lattice, self.key, self.path
+        moved.table = self.table.to(device)
+        moved.flat = moved.table.reshape(self.flat.shape)
+        return moved
+
+    @property
     def nbytes(self) -> int:
         return int(self.table.numel() * self.table.element_size())
 
     def lookup(self, xy: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-        """(N, 4, Nz) float32 (mu_rgb, logvar_rgb, mu_depth, logvar_depth) at poses (N, 2), (N,)."""
-        ids, heads, w = self.lattice.weights(xy.cpu(), yaw.cpu())
+        """(N, 4, Nz) float32 (mu_rgb, logvar_rgb, mu_depth, logvar_depth) at poses (N, 2), (N,), on the table's
+        device."""
+        dev = self.table.device
+        ids, heads, w = self.lattice.weights(xy.to(dev), yaw.to(dev))
         n, h = len(ids), self.lattice.spec.headings
         rows = self.flat.index_select(0, (ids[:, :, None] * h + heads[:, None, :]).reshape(-1))  # (N*8, 4*Nz)
         out = torch.bmm(w.reshape(n, 1, -1), rows.float().reshape(n, w.shape[1] * w.shape[2], -1))
@@ -90,7 +112,8 @@ class LatentCache:
 
     # ---------------------------------------------------------------- on disk
     @classmethod
-    def load(cls, folder: Path, lattice: Lattice, want: dict[str, Any]) -> LatentCache:
+    def load(cls, folder: Path, lattice: Lattice, want: dict[str, Any], mmap: bool = False) -> LatentCache:
+        """The cache in ``folder`` if it was built for ``want``; ``mmap``: memory-mapped read-only, not read."""
         meta_path = folder / "cache.json"
         try:
             found = json.loads(meta_path.read_text())
@@ -102,7 +125,7 @@ class LatentCache:
             raise LatentCacheMismatch(f"latent cache {folder} was built for another {diff}; "
                                       f"rebuild it with --rebuild-cache")
         try:
-            table = np.load(folder / "latents.npy", allow_pickle=False)
+            table = np.load(folder / "latents.npy", allow_pickle=False, mmap_mode="r" if mmap else None)
         except (OSError, ValueError) as exc:
             raise LatentCacheMismatch(f"latent cache {folder}: unreadable latents.npy ({exc}); "
                                       f"rebuild it with --rebuild-cache") from exc
@@ -114,7 +137,7 @@ def _encode_chunk(encoder: TwinEncoder, rgb: np.ndarray, depth: np.ndarray) -> n
     out = []
     for k in range(0, len(rgb), ENCODE_BATCH):
         (mu_r, lv_r), (mu_d, lv_d) = encoder.encode_dist(rgb[k:k + ENCODE_BATCH], depth[k:k + ENCODE_BATCH])
-        out.append(torch.stack([mu_r, lv_r, mu_d, lv_d], dim=1).to(torch.float16).numpy())
+        out.append(torch.stack([mu_r, lv_r, mu_d, lv_d], dim=1).to(torch.float16).cpu().numpy())  # (a GPU encoder)
     return np.concatenate(out)
 
 
@@ -164,17 +187,23 @@ def build_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, latti
 
 
 def open_cache(bundle: SceneBundle, vae_file: Path, encoder: TwinEncoder, spec: LatticeSpec | None = None,
-               rebuild: bool = False, progress: bool = True) -> LatentCache:
+               rebuild: bool = False, progress: bool = True, readonly: bool = False, mmap: bool = False
+               ) -> LatentCache:
     """The VAE's latent cache for ``bundle``: loaded, built when missing, refused when it does not match.
 
-    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way.
+    ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way. ``mmap``: memory-map the
+    table read-only instead of reading it; ``readonly``: that, and never build (a missing cache is an error).
     """
     spec = spec or LatticeSpec()
     lattice = Lattice(bundle.navmap, spec)
     key = cache_key(bundle, vae_file, encoder, spec)
     folder = cache_dir(vae_file)
+    if readonly:
+        if not (folder / "cache.json").is_file():
+            raise LatentCacheMismatch(f"latent cache {folder} is missing (it is built before training starts)")
+        return LatentCache.load(folder, lattice, key, mmap=True)
     if (folder / "cache.json").is_file() and not rebuild:
-        return LatentCache.load(folder, lattice, key)
+        return LatentCache.load(folder, lattice, key, mmap=mmap)
     (folder / "cache.json").unlink(missing_ok=True)  # until the new table is whole, there is no cache
     build_cache(bundle, vae_file, encoder, lattice, key, folder, progress)
-    return LatentCache.load(folder, lattice, key)
+    return LatentCache.load(folder, lattice, key, mmap=mmap)
