@@ -1,7 +1,7 @@
 """Where the rendered training path's time goes: env stepping (pictures read one by one or queued), encoding,
-and whole PPO training, at 8 and 16 envs, measured in one run.
+and whole PPO training, at 8, 16 and 32 envs (``--envs``), measured in one run.
 
-    .venv/bin/python bench/rendered_path.py [--steps 160]
+    .venv/bin/python bench/rendered_path.py [--steps 160] [--envs 8,16,32]
 
 Prints a Markdown table: steps/s of the bare batched env (random actions) with each env's picture read as soon as
 it is taken against every picture queued first (``PointNavEnv.defer_pictures``), and of PPO-LSTM training on the
@@ -39,6 +39,7 @@ def env_sps(env, steps: int, seed: int = 0) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=160, help="vector steps per env measurement")
+    ap.add_argument("--envs", default="8,16,32", help="comma-separated numbers of rendered envs")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory(prefix="astarnav-rendered-") as tmp:
@@ -55,7 +56,7 @@ def main() -> None:
             return make_env(scene=bundle.name, episodes=episodes, split="train", num_envs=n, data_root=root,
                             goal_provider=curriculum, sim_backend="physx_cpu")
 
-        for n in (8, 16):
+        for n in (int(x) for x in args.envs.split(",")):
             env = make(n)
             queued = env_sps(env, args.steps)
             for e in env.envs:

@@ -104,7 +104,7 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "train_episodes": 2000,
         "test_episodes": 500,
         "num_envs": 64,
-        "rendered_envs": 8,
+        "rendered_envs": 32,  # bench/rendered_path.py: 8 envs 0.48x raw render, 16 envs 0.54-0.61x, 32 envs 0.64x
         "eval_envs": 8,
         "num_steps_per_env": 64,
         "budget": 2_500_000,

@@ -121,3 +121,13 @@ def test_ppo_lstm_beats_random_on_short_episodes(home):
     random = greedy_success(home, RandomAgent(vec.num_categories, seed=0), test)
     print(f"train success (last 40 episodes) {train_success:.2f}, greedy test {trained:.2f}, random {random:.2f}")
     assert trained >= random + 0.3, (trained, random)
+
+
+def test_perf_rows_measure_the_cpu_preset_shape():
+    """``benchmark perf``'s training rows use the cpu preset's PPO shape and rendered batch (agents cannot import
+    benchmark.presets, so the perf module keeps copies: they must not drift)."""
+    from agents.policy.perf import CPU_PPO, CPU_RENDERED_ENVS
+
+    cpu = get_preset("cpu")
+    assert CPU_RENDERED_ENVS == cpu["rendered_envs"]
+    assert {k: cpu["ppo"][k] for k in CPU_PPO} == CPU_PPO

@@ -5,7 +5,7 @@
 - ``raw_render_fps``: one SAPIEN camera (``BundleViewer``), RGB-D at 64x64, frames/s;
 - ``learner_only_sps``: rsl-rl PPO with the paper's shared-trunk network and the cpu preset's PPO shape on a
   VecEnv of random observations (no env at all), env steps/s;
-- ``training_rendered_sps``: PPO-LSTM on 8 rendered envs (render + VAE encode + update);
+- ``training_rendered_sps``: PPO-LSTM on the cpu preset's batch of rendered envs (render + VAE encode + update);
 - ``training_cached_sps``: PPO-LSTM on the cpu preset's batch of cached-latent envs (lookup + update);
 - ``cache_build_pps``: latent-cache build rate (render + encode), poses/s;
 - the ratios of the two training rates to ``raw_render_fps`` (targets: cached >= 4x, rendered >= 0.6x).
@@ -41,6 +41,7 @@ from .vecenv import NavVecEnv
 CACHED_TARGET, RENDERED_TARGET = 4.0, 0.6  # x raw render rate
 CACHE_SPACING = 0.4  # m: the perf cache's lattice (the presets use 0.1)
 CPU_PPO = {"num_mini_batches": 2, "num_learning_epochs": 4}  # the cpu preset's shape (benchmark.presets)
+CPU_RENDERED_ENVS = 32  # the cpu preset's rendered training batch (benchmark.presets)
 
 
 class RandomObsVecEnv(VecEnv):
@@ -88,7 +89,7 @@ def _nav_vecenv(bundle: SceneBundle, make: Callable[[Any], Any], encoder: Any, s
 
 
 def training_perf_rows(scene: str | None = None, data_root: str | Path | None = None, size: int = 64,
-                       rendered_envs: int = 8, cached_envs: int = 64, steps_per_env: int = 64,
+                       rendered_envs: int = CPU_RENDERED_ENVS, cached_envs: int = 64, steps_per_env: int = 64,
                        iterations: int = 2, frames: int = 300, seed: int = 0) -> list[dict]:
     """The rows above; builds a procedural home (and a coarse cache of a random VAE) in a temporary folder."""
     from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
