@@ -111,7 +111,7 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "save_interval": 20,
         "curriculum_scale": 0.25,
         "steps_per_episode": 72,
-        "expected_sps": {"cached": 1450, "rendered": 150},
+        "expected_sps": {"cached": 1450, "rendered": 250},
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
