@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from agents.evaluate import EvalResult, evaluate
-from agents.perception import TwinEncoder, collect, make_config, train_vae, vae_path
+from agents.perception import TwinEncoder
 from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
 from agents.policy import NavRunner, NavVecEnv, PolicyAgent, distributed, latest_checkpoint, train_cfg
@@ -36,6 +36,7 @@ from agents.policy.vecenv import stage_number
 from benchmark.launch import check_nproc, check_world, in_job, saved_nproc
 from benchmark.presets import OBS_MODES, get_preset
 from benchmark.record import TRAJECTORIES, record_run, test_episodes_path, write_manifest
+from benchmark.run_vae import prepare_vae, source_vae
 from benchmark.rundir import check_free, discard_unstarted, open_train_log
 from benchmark.schedule import plan_schedule
 from curricula import curriculum_names, curriculum_spec, make_curriculum, waypoints_at_test
@@ -84,23 +85,6 @@ def prepare_episodes(bundle: SceneBundle, split: str, n: int, seed: int) -> Path
         load_episodes(path, bundle)  # checks scene and navigability
         return path
     return save_episodes(path, make_episodes(bundle, split, n, seed=seed))
-
-
-def prepare_vae(bundle: SceneBundle, preset: dict[str, Any]) -> tuple[Path, TwinEncoder]:
-    """The scene's VAE for the preset, collected and trained when missing; refuses a VAE of another scene."""
-    path = vae_path(bundle, preset["vae_name"])
-    if not path.is_file():
-        cfg = make_config(preset["vae_preset"], **preset["vae_overrides"])
-        collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
-        train_vae(bundle, cfg, out=path)
-    encoder = TwinEncoder.load(path, use_mu=preset.get("policy_use_mu"))
-    if int(encoder.config.width) != int(preset["sensor"]):
-        raise AstarNavError(f"VAE {path} encodes {encoder.config.width}px views but preset {preset['name']!r} "
-                            f"renders {preset['sensor']}px: delete it or pick the matching preset")
-    if encoder.config.scene_sha256 and encoder.config.scene_sha256 != bundle.sha256:
-        raise AstarNavError(f"VAE {path} was trained on another scene (sha256 {encoder.config.scene_sha256[:12]}, "
-                            f"scene {bundle.name!r} is {bundle.sha256[:12]})")
-    return path, encoder
 
 
 def resolve_init(init: str, root: Path) -> Path:
@@ -317,7 +301,7 @@ def prepare_inputs(cfg: dict[str, Any], root: Path, announce: bool = True) -> Ru
     # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
     test_path = test_episodes_path(cfg["task"], bundle.name, root, cfg["env_id"]) or prepare_episodes(
         bundle, "test", preset["test_episodes"], seed)
-    vae_file, encoder = prepare_vae(bundle, preset)
+    vae_file, encoder = prepare_vae(bundle, preset, source_vae(cfg.get("init")))  # TL: the source's VAE, fine-tuned
     cfg.update(vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path),
                test_episodes=str(test_path))
     return RunInputs(bundle, curriculum, train_path, test_path, vae_file, encoder)

@@ -278,3 +278,35 @@ def test_run_refuses_bad_names_and_existing_folder(tmp_path):
         run_config(args, tmp_path)
     with pytest.raises(AstarNavError, match="pass --init"):
         run_config(argparse.Namespace(**{**vars(args), "task": "pointnav_tl", "name": "r2"}), tmp_path)
+
+
+def test_a_policy_fine_tuned_on_another_home_reads_the_source_vae_fine_tuned_there(tmp_path):
+    """The paper's TL-SWP: the VAE of the new home starts from the source run's VAE (not from scratch, whose
+    latent axes the policy could not read); the same home's VAE is used as it is."""
+    import json
+
+    from agents.perception import TwinVAE, make_config, read_vae_checkpoint, save_checkpoint, vae_path
+    from benchmark.presets import get_preset
+    from benchmark.run_vae import prepare_vae, run_vae_path, source_vae
+    from scene_import import build_procedural
+
+    preset = get_preset("smoke")
+    source_home = build_procedural("quantico", 0, data_root=tmp_path)
+    new_home = build_procedural("pleasant", 0, data_root=tmp_path)
+    source = vae_path(source_home, preset["vae_name"])
+    source.parent.mkdir(parents=True)
+    save_checkpoint(source, TwinVAE(make_config("cpu", **preset["vae_overrides"])))
+    run = tmp_path / "runs" / "src"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"vae": str(source)}))
+    init = str(run / "checkpoints" / "model_3.pt")
+
+    assert source_vae(init) == source and source_vae(None) is None
+    assert source_vae(str(tmp_path / "loose.pt")) is None  # a checkpoint outside a run folder: no known VAE
+    assert run_vae_path(source_home, preset, source) == source  # same home: its VAE as it is
+    assert run_vae_path(new_home, preset, None) == vae_path(new_home, preset["vae_name"])
+    path, encoder = prepare_vae(new_home, preset, source_vae(init))
+    assert path == new_home.path / "vae" / "smoke-from-quantico-0.safetensors"
+    _, cfg, info = read_vae_checkpoint(path)
+    assert info["init"] == str(source) and info["scene"] == "pleasant-0"
+    assert cfg.scene_sha256 == new_home.sha256 and not vae_path(new_home, preset["vae_name"]).exists()
