@@ -3,9 +3,10 @@
 A run stores its preset as a plain dict in ``config.json`` (``get_preset``), and ``--resume`` reads that dict back,
 so runs made before the dataclass resume unchanged.
 
-``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 50 minutes
+``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 60 minutes
 on a fresh 2-core machine at 64x64 (VAE, latent cache, 2.5M training steps, evaluation). ``paper``: the paper's
-sizes (192 px VAE, ~80k-episode curricula).
+sizes (192 px VAE, ~80k-episode curricula; its VAE alone is days of this CPU). ``paper-schedule``: the paper's
+curricula and budget with the cpu preset's VAE (about 3.5 hours here).
 The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset, with the
 paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PAPER_PPO``).
 """
@@ -13,7 +14,7 @@ paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PA
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from scene_import.errors import AstarNavError
@@ -65,6 +66,9 @@ class ExperimentPreset:
     ppo: dict[str, Any]
     policy_use_mu: bool
     torch_threads: int | None
+    # measured minutes of the parts before and after training on this 2-core machine (the projected wall time):
+    # "vae" (views + VAE training), "cache" (latent cache build), "eval" (leaderboard evaluation)
+    expected_minutes: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self, name: str) -> dict[str, Any]:
         """The preset as a run's config.json holds it (a deep copy, with its ``name``)."""
@@ -93,6 +97,7 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 2, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
+        "expected_minutes": {"vae": 0.5, "cache": 0.2, "eval": 1.0},
     }),
     "cpu": ExperimentPreset(**{
         "sensor": 64,
@@ -115,6 +120,7 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
+        "expected_minutes": {"vae": 3.6, "cache": 10.0, "eval": 14.4},  # the fresh-machine main job (README)
     }),
     "paper": ExperimentPreset(**{
         "sensor": 192,
@@ -133,12 +139,19 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "save_interval": 50,
         "curriculum_scale": 1.0,
         "steps_per_episode": 100,
-        "expected_sps": {"cached": 2000, "rendered": 40},
+        "expected_sps": {"cached": 1450, "rendered": 40},
         "ppo": {"num_mini_batches": 4, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": False,
         "torch_threads": None,
+        # quiet, 2026-12-15: one 192 px VAE iteration 14.2 s (x 50k), 72k views at 139 frames/s, the cache at
+        # ~25 poses/s (render 139 frames/s + encode 30 pairs/s), evaluation ~50k steps at ~40 ms: a GPU's job
+        "expected_minutes": {"vae": 11_840, "cache": 185, "eval": 40},
     }),
 }
+# the paper's curriculum schedule and budget (SWP-10 plays plain PointNav from episode 80 000; 15M steps) at the cpu
+# preset's 64 px views and VAE, whose latent cache it shares: the paper's schedule on this CPU (~3 h of training)
+EXPERIMENT_PRESETS["paper-schedule"] = replace(EXPERIMENT_PRESETS["cpu"], budget=15_000_000, curriculum_scale=1.0,
+                                               save_interval=50)
 
 
 def get_preset(name: str) -> dict[str, Any]:

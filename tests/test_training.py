@@ -131,3 +131,24 @@ def test_perf_rows_measure_the_cpu_preset_shape():
     cpu = get_preset("cpu")
     assert CPU_RENDERED_ENVS == cpu["rendered_envs"]
     assert {k: cpu["ppo"][k] for k in CPU_PPO} == CPU_PPO
+
+
+def test_paper_presets_print_their_projected_wall_time(home, capsys):
+    """``--preset paper`` says at start that its 192 px VAE is days of this CPU; ``paper-schedule`` runs the paper's
+    curricula and budget on the cpu preset's VAE (the same file, so the same latent cache)."""
+    from benchmark.run import announce_schedule
+    from curricula import make_curriculum
+
+    _, bundle, _, _ = home
+    paper, schedule, cpu = get_preset("paper"), get_preset("paper-schedule"), get_preset("cpu")
+    assert (schedule["budget"], schedule["curriculum_scale"]) == (paper["budget"], paper["curriculum_scale"])
+    assert (schedule["vae_name"], schedule["sensor"], schedule["lattice_spacing"]) == (
+        cpu["vae_name"], cpu["sensor"], cpu["lattice_spacing"])
+    for preset, total in ((paper, "days"), (schedule, " h ")):
+        curriculum = make_curriculum("swp10", bundle.navmap, scale=preset["curriculum_scale"])
+        announce_schedule(curriculum, {"budget": preset["budget"], "preset": preset},
+                          preset["expected_sps"]["cached"])
+        out = capsys.readouterr().out
+        assert "PointNav: from episode 80,000" in out
+        line = next(ln for ln in out.splitlines() if "projected wall time" in ln)
+        assert total in line.split("(")[0], line
