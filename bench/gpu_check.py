@@ -92,11 +92,10 @@ def main() -> int:
               file=sys.stderr)
         return 3
 
-    from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
     from agents.perception.latent_cache import open_cache
     from agents.perception.lattice import LatticeSpec
     from agents.policy.cached_env import CachedPointNavEnv
-    from agents.policy.perf import CACHE_SPACING
+    from agents.policy.perf import CACHE_SPACING, random_encoder
     from curricula import make_curriculum
     from scene_import import build_procedural
     from tasks import make_env, make_episodes
@@ -131,9 +130,7 @@ def main() -> int:
         bundle = build_procedural("quantico", 0, data_root=root)
         episodes = make_episodes(bundle, "train", 128, seed=0)
         vae = root / "gpu-check-vae.safetensors"
-        torch.manual_seed(0)
-        save_checkpoint(vae, TwinVAE(make_config("cpu", width=args.size)))
-        encoder = TwinEncoder.load(vae, use_mu=True, device="cuda")
+        encoder = random_encoder(vae, args.size, device="cuda")
         print(f"gpu_check: {name}, home {bundle.name} ready after {time.time() - t0:.0f} s", flush=True)
         state: dict = {}
 

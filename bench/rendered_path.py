@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
-from agents.policy.perf import CPU_PPO, _nav_vecenv, learner_sps
+from agents.policy.perf import CPU_PPO, _nav_vecenv, learner_sps, random_encoder
 from scene_import import build_procedural
 from tasks import make_env, make_episodes
 from tasks.perf import raw_render_fps
@@ -46,9 +45,7 @@ def main() -> None:
         root = Path(tmp)
         bundle = build_procedural("quantico", 0, data_root=root)
         episodes = make_episodes(bundle, "train", 64, seed=0)
-        vae_file = root / "vae.safetensors"
-        save_checkpoint(vae_file, TwinVAE(make_config("cpu", width=64)))
-        encoder = TwinEncoder.load(vae_file, use_mu=True)
+        encoder = random_encoder(root / "vae.safetensors")
         raw = raw_render_fps(bundle, 64, 300, np.random.default_rng(0))
         rows.append(("raw render, one camera", "-", raw, 1.0))
 

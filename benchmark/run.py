@@ -38,7 +38,7 @@ from benchmark.presets import OBS_MODES, get_preset
 from benchmark.record import TRAJECTORIES, record_run, test_episodes_path, write_manifest
 from benchmark.run_vae import prepare_vae, source_vae
 from benchmark.rundir import check_free, discard_unstarted, open_train_log
-from benchmark.schedule import plan_schedule
+from benchmark.schedule import plan_schedule, projected_wall_time
 from curricula import curriculum_names, curriculum_spec, make_curriculum, waypoints_at_test
 from curricula.errors import CurriculumError
 from scene_import import SceneBundle
@@ -204,20 +204,6 @@ def announce_schedule(curriculum: Any, cfg: dict[str, Any], sps: float | None = 
     warning = plan.warning()
     if warning:
         tqdm.write(f"warning: {warning}")
-
-
-def _minutes(m: float) -> str:
-    return f"{m:.0f} min" if m < 120 else (f"{m / 60:.1f} h" if m < 48 * 60 else f"{m / 1440:.1f} days")
-
-
-def projected_wall_time(preset: dict[str, Any], train_min: float) -> str:
-    """The whole run's projected wall time on this machine from the preset's measured parts (VAE and latent cache
-    count only when they must be built)."""
-    parts = {**{"vae": 0.0, "cache": 0.0, "eval": 0.0}, **(preset.get("expected_minutes") or {})}
-    total = parts["vae"] + parts["cache"] + train_min + parts["eval"]
-    return (f"projected wall time on this 2-core machine: {_minutes(total)} (VAE {_minutes(parts['vae'])} and "
-            f"latent cache {_minutes(parts['cache'])} when not built yet, training {_minutes(train_min)}, "
-            f"evaluation {_minutes(parts['eval'])})")
 
 
 def _progress_hook(bar: tqdm) -> Any:

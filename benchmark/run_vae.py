@@ -34,8 +34,10 @@ def source_vae(init: str | None) -> Path | None:
 def run_vae_path(bundle: SceneBundle, preset: dict[str, Any], source: Path | None) -> Path:
     """Where the run's VAE lives: the scene's preset VAE, or the fine-tuned copy of another scene's ``source``."""
     own = vae_path(bundle, preset["vae_name"])
-    if source is None or source.parent.parent == bundle.path:  # no source, or the same scene's VAE
-        return own if source is None else source
+    if source is None:
+        return own
+    if source.parent.parent == bundle.path:  # the same scene's VAE: as it is
+        return source
     return own.with_name(f"{preset['vae_name']}-from-{source.parent.parent.name}.safetensors")
 
 

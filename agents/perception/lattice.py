@@ -67,15 +67,16 @@ class Lattice:
         self._grid_t, self._nearest_t = torch.from_numpy(self.grid), torch.from_numpy(self.nearest)
         self._origin_t = torch.from_numpy(self.origin)
         self._da, self._db = torch.tensor([0, 1, 0, 1]), torch.tensor([0, 0, 1, 1])
+        self._on_device: dict[torch.device, tuple[torch.Tensor, ...]] = {}  # the same tables on other devices
 
     def _tables(self, dev: torch.device) -> tuple[torch.Tensor, ...]:
         """The index tables on ``dev`` (copied there once)."""
         if dev.type == "cpu":
             return self._grid_t, self._nearest_t, self._da, self._db, self._origin_t
-        on = self.__dict__.setdefault("_on_device", {})
-        if dev not in on:
-            on[dev] = tuple(t.to(dev) for t in (self._grid_t, self._nearest_t, self._da, self._db, self._origin_t))
-        return on[dev]
+        if dev not in self._on_device:
+            self._on_device[dev] = tuple(t.to(dev) for t in (self._grid_t, self._nearest_t, self._da, self._db,
+                                                             self._origin_t))
+        return self._on_device[dev]
 
     @property
     def num_nodes(self) -> int:

@@ -27,14 +27,13 @@ from pathlib import Path
 import torch
 
 from .errors import PolicyError
-from .perf import CACHE_SPACING, CPU_PPO
+from .perf import CACHE_SPACING, CPU_PPO, random_encoder
 
 SIZE = 64
 
 
 def _prepare(folder: Path, seed: int = 0) -> None:
     """The home, its episodes, a random VAE and its coarse cache, under ``folder``."""
-    from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
     from agents.perception.latent_cache import open_cache
     from agents.perception.lattice import LatticeSpec
     from scene_import import build_procedural
@@ -43,9 +42,7 @@ def _prepare(folder: Path, seed: int = 0) -> None:
     bundle = build_procedural("quantico", 0, data_root=folder)
     save_episodes(folder / "train.json", make_episodes(bundle, "train", 64, seed=seed))
     vae = folder / "perf-vae.safetensors"
-    torch.manual_seed(seed)
-    save_checkpoint(vae, TwinVAE(make_config("cpu", width=SIZE)))
-    open_cache(bundle, vae, TwinEncoder.load(vae, use_mu=True), LatticeSpec(CACHE_SPACING), progress=False)
+    open_cache(bundle, vae, random_encoder(vae, SIZE, seed), LatticeSpec(CACHE_SPACING), progress=False)
 
 
 def _worker(folder: Path, envs: int, steps_per_env: int, iterations: int) -> None:

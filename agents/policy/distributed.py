@@ -12,6 +12,7 @@ broadcast, its observation normaliser) uses the default group unchanged.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import os
 import sys
@@ -143,10 +144,9 @@ def shutdown() -> None:
     """Leave the job (also after a failed collective, so that the process exits cleanly instead of aborting)."""
     global _prep_group
     if dist.is_available() and dist.is_initialized():
-        try:
+        # leaving a broken job: nothing more to report than the first error
+        with contextlib.suppress(Exception):
             dist.destroy_process_group()
-        except Exception:  # noqa: BLE001 - leaving a broken job: nothing more to report than the first error
-            pass
     _prep_group = None
 
 
@@ -197,31 +197,8 @@ def share_from_main(fn: Callable[[], T], what: str) -> T:
     return value
 
 
-def comm_device() -> torch.device:
-    """Where tensors for the default group's collectives live: the current GPU for NCCL, else the CPU."""
-    if dist.is_initialized() and dist.get_backend() == "nccl":
-        return torch.device("cuda", torch.cuda.current_device())
-    return torch.device("cpu")
-
-
-def all_gather_rows(rows: torch.Tensor) -> tuple[torch.Tensor, list[int]]:
-    """Every rank's ``rows`` (k_r, C) stacked in rank order (sum k_r, C) on the CPU, and the k_r."""
-    dev = comm_device()
-    size = dist.get_world_size()
-    count = torch.tensor([rows.shape[0]], dtype=torch.long, device=dev)
-    counts = [torch.zeros_like(count) for _ in range(size)]
-    dist.all_gather(counts, count)
-    ks = [int(c.item()) for c in counts]
-    width = max(ks + [1])
-    padded = torch.zeros((width, rows.shape[1]), dtype=rows.dtype, device=dev)
-    padded[: rows.shape[0]] = rows.to(dev)
-    parts = [torch.zeros_like(padded) for _ in range(size)]
-    dist.all_gather(parts, padded)
-    return torch.cat([p[:k].cpu() for p, k in zip(parts, ks, strict=True)]), ks
-
-
-def all_sum(value: int) -> int:
-    """The sum of an integer over the ranks."""
-    t = torch.tensor([int(value)], dtype=torch.long, device=comm_device())
-    dist.all_reduce(t)
-    return int(t.item())
+def gather(obj: T) -> list[T]:
+    """Every rank's (picklable) ``obj``, in rank order (one collective on the default group)."""
+    out: list[Any] = [None] * dist.get_world_size()
+    dist.all_gather_object(out, obj)
+    return out

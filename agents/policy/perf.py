@@ -88,11 +88,20 @@ def _nav_vecenv(bundle: SceneBundle, make: Callable[[Any], Any], encoder: Any, s
     return NavVecEnv(env, encoder, curriculum, env.max_episode_steps, seed=seed)
 
 
+def random_encoder(vae_file: Path, size: int = 64, seed: int = 0, device: str = "cpu") -> Any:
+    """A randomly initialised cpu-preset twin VAE written to ``vae_file`` and loaded as the encoder giving mu: the
+    same compute as a trained one, for speed measurements."""
+    from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
+
+    torch.manual_seed(seed)
+    save_checkpoint(vae_file, TwinVAE(make_config("cpu", width=size)))
+    return TwinEncoder.load(vae_file, use_mu=True, device=device)
+
+
 def training_perf_rows(scene: str | None = None, data_root: str | Path | None = None, size: int = 64,
                        rendered_envs: int = CPU_RENDERED_ENVS, cached_envs: int = 64, steps_per_env: int = 64,
                        iterations: int = 2, frames: int = 300, seed: int = 0) -> list[dict]:
     """The rows above; builds a procedural home (and a coarse cache of a random VAE) in a temporary folder."""
-    from agents.perception import TwinEncoder, TwinVAE, make_config, save_checkpoint
     from agents.perception.latent_cache import open_cache
     from agents.perception.lattice import LatticeSpec
     from tasks import make_env, make_episodes
@@ -107,8 +116,7 @@ def training_perf_rows(scene: str | None = None, data_root: str | Path | None = 
         bundle = SceneBundle.load(scene, root) if scene else build_procedural("quantico", 0, data_root=root)
         episodes = make_episodes(bundle, "train", 64, seed=seed)
         vae_file = Path(tmp) / "perf-vae.safetensors"
-        save_checkpoint(vae_file, TwinVAE(make_config("cpu", width=size)))
-        encoder = TwinEncoder.load(vae_file, use_mu=True)
+        encoder = random_encoder(vae_file, size, seed)
         with tqdm(total=5, desc="training perf", unit="run") as bar:
             raw = raw_render_fps(bundle, size, frames, np.random.default_rng(seed))
             bar.update(1)

@@ -159,17 +159,17 @@ class NavVecEnv(VecEnv):
     def sync_episodes(self) -> int:
         """Gather the episodes every rank finished since the last call and count them on every rank, in rank order
         (a collective: every rank calls it once an iteration); returns how many there were."""
-        from .distributed import all_gather_rows, all_sum
+        from .distributed import gather
 
         if self.world_size <= 1:
             return 0
-        rows = torch.tensor(self._pending, dtype=torch.float64).reshape(-1, 2)
-        gathered, _ = all_gather_rows(rows)
-        self.total_steps += all_sum(self._steps_since_sync)
+        per_rank = gather((self._pending, self._steps_since_sync))
         self._pending, self._steps_since_sync = [], 0
-        for s, spl in gathered.tolist():
+        self.total_steps += sum(steps for _, steps in per_rank)
+        episodes = [ep for pending, _ in per_rank for ep in pending]
+        for s, spl in episodes:
             self._count_episode(s, spl)
-        return len(gathered)
+        return len(episodes)
 
     # -- training state (saved in runner checkpoints) -------------------------------------------------------------
     def training_state(self) -> dict[str, Any]:
