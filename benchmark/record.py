@@ -9,6 +9,7 @@ from typing import Any
 from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import get_benchmark
+from leaderboard.submission import load_submission
 
 TRAJECTORIES = 24  # test trajectories kept for the run's plot
 TASK_BENCHMARKS = {"pointnav": "pointnav-quantico-v1", "pointnav_tl": "pointnav-tl-pleasant-v1"}
@@ -67,7 +68,8 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
     if bench is None:
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
-    outcome = submit(run_dir, cfg["name"], bench, root=root, limits=limits, seed=int(cfg["seed"]))
+    outcome = submit(run_dir, submission_name(run_dir, cfg["name"], root), bench, root=root, limits=limits,
+                     seed=int(cfg["seed"]))
     try:  # the run's own entry stands whatever happens to the baselines beside it
         baselines = record_baselines(bench, root, episodes, int(cfg["preset"]["sensor"]))
     except LeaderboardError as exc:
@@ -79,6 +81,16 @@ def record_run(run_dir: Path, cfg: dict[str, Any], root: Path, episodes: int) ->
     if outcome.result is not None and outcome.result.ok:  # the one evaluation loop's results, as a run reports them
         out["episodes"], out["trajectories"] = outcome.result.episodes, outcome.result.trajectories
     return out
+
+
+def submission_name(run_dir: Path, name: str, root: Path) -> str:
+    """The run's board name: the run's own, or ``<name>-<steps>`` when an earlier checkpoint of the run holds it
+    (a finished run resumed with a larger ``--budget``; both entries stay on the board)."""
+    sub = load_submission(run_dir)
+    with Store.open(root) as store:
+        if not store.name_taken(name, sub.sha256):
+            return name
+    return f"{name}-{sub.manifest.training_steps}"
 
 
 def record_baselines(bench: str, root: Path, episodes: int, sensor: int) -> list[str]:

@@ -216,6 +216,10 @@ class Store:
         """Raise if ``name`` already belongs to another checkpoint."""
         _check_name(self.conn.cursor(), name, checkpoint_sha256)
 
+    def name_taken(self, name: str, checkpoint_sha256: str) -> bool:
+        """Whether ``name`` already belongs to another checkpoint."""
+        return _name_owner(self.conn.cursor(), name, checkpoint_sha256) is not None
+
     def add_submission(
         self,
         name: str,
@@ -360,15 +364,21 @@ def _check_sha(found: dict[str, Any], episodes_path: str | Path, episodes_sha256
         )
 
 
-def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> None:
+def _name_owner(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> str | None:
+    """The sha256 of another checkpoint submitted as ``name``, or None."""
     row = cur.execute(
         "SELECT checkpoint_sha256 FROM submissions WHERE name = ? AND checkpoint_sha256 != ?",
         (name, checkpoint_sha256),
     ).fetchone()
-    if row is not None:
+    return None if row is None else str(row[0])
+
+
+def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> None:
+    owner = _name_owner(cur, name, checkpoint_sha256)
+    if owner is not None:
         raise LeaderboardError(
             f"submission name {name!r} is already used by another checkpoint "
-            f"(sha256 {row[0][:12]}...); choose another --name"
+            f"(sha256 {owner[:12]}...); choose another --name"
         )
 
 

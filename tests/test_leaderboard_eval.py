@@ -366,6 +366,10 @@ def test_main_job_after_a_smoke_run_records_policy_and_baselines(root, tmp_path,
     assert board["status"] == "ranked" and not [b for b in board["baselines"] if "not submitted" in b]
     names = {e.name for e in leaderboard(Store.open(root), BENCH.name)}
     assert {"main-run", "random", "oracle-astar", "random-1ep", "oracle-astar-1ep"} <= names
+    resumed = policy_run(tmp_path / "resumed")  # the run resumed with a larger budget: a new checkpoint, same name
+    assert record.record_run(resumed, cfg, root, episodes=2)["status"] == "ranked"
+    names = {e.name for e in leaderboard(Store.open(root), BENCH.name)}
+    assert {"main-run", "main-run-100"} <= names  # the earlier entry stays; the new one is named by its steps
 
 
 def test_eval_pins_nothing_and_an_unusable_file_is_never_pinned(tmp_path, capsys):
