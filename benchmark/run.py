@@ -233,11 +233,17 @@ def training_device(name: str | None, w: World) -> str:
     if name not in ("cpu", "cuda"):
         raise AstarNavError(f"unknown --device {name!r}; choose cpu or cuda")
     if name == "cuda":
-        if not torch.cuda.is_available():
-            raise AstarNavError("--device cuda: torch sees no CUDA GPU on this machine (a CPU-only torch wheel, or "
-                                "no driver); train with --device cpu")
+        check_cuda()
         return f"cuda:{w.local_rank}"
     return "cpu"
+
+
+def check_cuda() -> int:
+    """The number of CUDA GPUs torch sees; raises (naming the way out) if there is none."""
+    if not torch.cuda.is_available():
+        raise AstarNavError("--device cuda: torch sees no CUDA GPU on this machine (a CPU-only torch wheel, or "
+                            "no driver); train with --device cpu")
+    return torch.cuda.device_count()
 
 
 def execute(args: Any) -> dict[str, Any]:

@@ -198,3 +198,19 @@ def test_tiny_study_killed_and_resumed_matches_its_runs(tmp_path, capsys):
     assert "tiny" in out and str(folder / "curves.png") in out
     assert cli_main([*_study_argv(root)[:2], "--seeds", "3", "--data-root", str(root)]) == 2  # other settings
     assert "--seeds 0,1, not 0,1,2" in capsys.readouterr().err
+
+
+def test_a_study_on_cuda_is_refused_without_a_gpu_and_spreads_its_runs_over_the_gpus(tmp_path, capsys, monkeypatch):
+    import torch
+
+    from benchmark.study.runner import RunCell, least_busy_gpu, run_argv
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert cli_main(["study", "s", "--device", "cuda", "--data-root", str(tmp_path)]) == 2
+    assert "torch sees no CUDA GPU" in capsys.readouterr().err
+    assert not (tmp_path / "studies").exists()
+    assert [least_busy_gpu(busy, 2) for busy in ([], [0], [0, 1], [1], [0, 0, 1])] == [0, 1, 0, 0, 1]
+    spec = resolve_spec("s", tmp_path, "pointnav", "1", "smoke", None, None)
+    for status in ("new", "resume"):
+        argv = run_argv(spec, RunCell(spec.cells()[0], "r", status), tmp_path, "cuda")
+        assert argv[argv.index("--device") + 1] == "cuda"

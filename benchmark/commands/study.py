@@ -29,6 +29,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--transfer", action="store_const", const=True, default=None,
                    help="also TL-SWP: fine-tune the best swp10 run on pleasant-0, against swp10 from scratch there "
                         "at the same budget (both tested on pointnav-tl-pleasant-v1)")
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"),
+                   help="where each run's PPO trains: cpu (default) or cuda (each run on the least busy GPU)")
     p.add_argument("--report", action="store_true", help="only rewrite the table and figures from finished runs")
     p.set_defaults(func=handle)
 
@@ -44,7 +46,7 @@ def handle(args: argparse.Namespace) -> int:
     else:
         if args.jobs > (os.cpu_count() or 1):
             print(f"warning: --jobs {args.jobs} is more than this machine's {os.cpu_count()} cores")
-        files = run_study(spec, root, args.jobs)["files"]
+        files = run_study(spec, root, args.jobs, device=args.device)["files"]
     print((files["table"]).read_text())
     for key in ("results", "curves", "paths", "html"):
         print(f"{key}: {files[key]}")

@@ -69,15 +69,20 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
     return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
 
 
-def run_argv(spec: StudySpec, rc: RunCell, root: Path) -> list[str]:
-    """The ``benchmark run`` command line of a cell (``--resume`` for a started run)."""
-    base = [sys.executable, "-m", "benchmark.cli", "run", "--data-root", str(root)]
+def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> list[str]:
+    """The ``benchmark run`` command line of a cell (``--resume`` for a started run) training on ``device``."""
+    base = [sys.executable, "-m", "benchmark.cli", "run", "--data-root", str(root), "--device", device]
     if rc.status == "resume":
         return [*base, "--resume", rc.name]
     c = rc.cell
     argv = [*base, "--task", c.task, "--curriculum", c.curriculum, "--seed", str(c.seed), "--scene", c.scene,
             "--preset", spec.preset, "--budget", str(spec.budget), "--name", rc.name]
     return argv + (["--init", rc.init] if rc.init else [])
+
+
+def least_busy_gpu(busy: list[int], gpus: int) -> int:
+    """The GPU (of ``gpus``) running the fewest of the ``busy`` runs' GPUs, lowest index first."""
+    return min(range(gpus), key=lambda g: (busy.count(g), g))
 
 
 def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
@@ -113,12 +118,15 @@ def _log_tail(path: Path, lines: int = 6) -> str:
 
 
 def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
-                  on_done: Any = None, progress: bool = True) -> list[str]:
-    """Run ``cells`` (``jobs`` at a time); ``on_done(cell)`` after each success. Returns failure messages."""
+                  on_done: Any = None, progress: bool = True, device: str = "cpu", gpus: int = 0) -> list[str]:
+    """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success. Returns
+    failure messages. On ``cuda`` each run sees one of the ``gpus`` GPUs (``CUDA_VISIBLE_DEVICES``), the least
+    busy one."""
     logs = study_dir(root, spec.name) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "TQDM_MININTERVAL": "30", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
     queue, running, failures, shown = list(cells), [], [], ""
+    gpu_of: dict[int, int] = {}  # child pid -> its GPU
     bar = tqdm(total=len(cells), desc=f"study {spec.name}", unit="run", disable=not progress)
     try:
         while queue or running:
@@ -126,8 +134,14 @@ def execute_cells(spec: StudySpec, cells: list[RunCell], root: Path, jobs: int,
                 cell = queue.pop(0)
                 log = open(logs / f"{cell.name}.log", "a", buffering=1)
                 log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}\n")
-                proc = subprocess.Popen(run_argv(spec, cell, root), stdout=log, stderr=subprocess.STDOUT,
-                                        env=env, preexec_fn=_die_with_parent)
+                child_env = env
+                if device == "cuda":
+                    gpu = least_busy_gpu([gpu_of[p.pid] for _, p, *_ in running], gpus)
+                    child_env = {**env, "CUDA_VISIBLE_DEVICES": str(gpu)}
+                proc = subprocess.Popen(run_argv(spec, cell, root, device), stdout=log, stderr=subprocess.STDOUT,
+                                        env=child_env, preexec_fn=_die_with_parent)
+                if device == "cuda":
+                    gpu_of[proc.pid] = gpu
                 running.append((cell, proc, log, time.time()))
             label = "running " + ", ".join(c.label for c, *_ in running)
             if label != shown:  # redraw only when the set of running cells changes (the bar goes to a log)

@@ -48,8 +48,10 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     return out
 
 
-def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True) -> dict[str, Any]:
-    """Run every unfinished cell, then write the study's files; returns paths and counts.
+def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True,
+              device: str = "cpu") -> dict[str, Any]:
+    """Run every unfinished cell (training on ``device``: cpu, or cuda with each run on the least busy GPU), then
+    write the study's files; returns paths and counts.
 
     Every grid cell is checked before anything starts (a run folder of other settings is refused); finished runs
     are reused, started ones resumed. ``--transfer`` cells run after the grid (TL-SWP starts from its best SWP-10
@@ -57,16 +59,24 @@ def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True)
     """
     if jobs < 1:
         raise StudyError(f"--jobs {jobs}: must be >= 1")
+    if device not in ("cpu", "cuda"):
+        raise StudyError(f"unknown --device {device!r}; choose cpu or cuda")
+    if device == "cuda":
+        from benchmark.run import check_cuda
+
+        gpus = check_cuda()
+    else:
+        gpus = 0
     grid = [classify(spec, root, c) for c in spec.cells()]
     save_spec(spec, root)
     t0 = time.time()
-    failures = _run_phase(spec, root, grid, jobs, progress)
+    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
         cells = spec.transfer_cells()
         best = best_run(collect(spec, root), cells[0].init_from)
         phase = [classify(spec, root, c, init=best.run if best and c.init_from else None) for c in cells]
-        failures = _run_phase(spec, root, phase, jobs, progress)
+        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus)
         ran += [c for c in phase if c.status != "done"]
     out = write_all(spec, root)
     if failures:
@@ -76,7 +86,8 @@ def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True)
             "seconds": time.time() - t0}
 
 
-def _run_phase(spec: StudySpec, root: Path, cells: list[RunCell], jobs: int, progress: bool) -> list[str]:
+def _run_phase(spec: StudySpec, root: Path, cells: list[RunCell], jobs: int, progress: bool, device: str,
+               gpus: int) -> list[str]:
     """Prepare the shared inputs of the unfinished cells' scenes, then run them; returns failure messages."""
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
@@ -86,4 +97,5 @@ def _run_phase(spec: StudySpec, root: Path, cells: list[RunCell], jobs: int, pro
         return []
     for scene in dict.fromkeys(c.cell.scene for c in todo):
         prepare_shared(spec, root, next(c.cell for c in todo if c.cell.scene == scene))
-    return execute_cells(spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root), progress=progress)
+    return execute_cells(spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root), progress=progress,
+                         device=device, gpus=gpus)
