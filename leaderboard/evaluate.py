@@ -27,6 +27,8 @@ from .submission import Submission
 
 __all__ = ["EvalLimits", "EvalResult", "evaluate", "waypoint_goals"]
 
+EXIT_GRACE_S = 30.0  # how long a finished child may take to exit (close its env) before it is killed
+
 
 @dataclass(frozen=True)
 class EvalLimits:
@@ -175,6 +177,8 @@ def evaluate(
         _watch(recv, proc, start, limits, result, bar)
     finally:
         bar.close()
+        if result.ok:  # a child that sent "done" exits by itself; killed, it would leak its semaphores
+            proc.join(EXIT_GRACE_S)
         if proc.is_alive():
             proc.kill()
         proc.join(5)
