@@ -71,6 +71,16 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
 
     rows = table_rows(tl, [], transfer=True)  # no run finished yet: the rows still read, with the paper's TL
     assert [(r[0], r[-2]) for r in rows] == [("tl-swp10", "0.87"), ("scratch-swp10", "-")]
+    from benchmark.study.report import RunResult
+
+    def finished(cell, spl):  # a finished transfer run with these per-episode SPLs
+        eps = [{"spl": v, "success": 1.0, "softspl": v} for v in spl]
+        test = {k: float(np.mean([e[k] for e in eps])) for k in ("spl", "success", "softspl")}
+        return RunResult(cell, cell.label, tmp_path, {"test": test, "test_episodes": eps})
+
+    tl_cell, scratch_cell = tl.transfer_cells()
+    rows = table_rows(tl, [finished(tl_cell, [0.9] * 40), finished(scratch_cell, [0.5, 0.7] * 20)], transfer=True)
+    assert rows[1][7] == "reference" and rows[0][7].startswith("+0.300 [") and rows[0][8] == "beats scratch"
     assert [(c.label, c.task, c.scene, c.init_from) for c in tl.transfer_cells()] == [
         ("tl-swp10", "pointnav_tl", "pleasant-0", "swp10"), ("scratch-swp10", "pointnav", "pleasant-0", None)]
 

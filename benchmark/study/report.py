@@ -141,10 +141,15 @@ TABLE_HEAD = ("curriculum", "tested with", "seeds", "SPL", "success", "SoftSPL",
 def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = False) -> list[list[str]]:
     """One row per curriculum: mean ± 95% CI (t, across seeds), sample efficiency, paired test, the paper's.
 
-    ``transfer``: the transfer rows instead (TL-SWP and SWP-10 from scratch on the other home; no paired test).
+    ``transfer``: the transfer rows instead (TL-SWP, paired against SWP-10 from scratch on the other home).
     """
     grid = [r for r in results if r.cell.scene == spec.scene]
-    by, paired = by_row(results), comparisons(grid)
+    by = by_row(results)
+    if transfer:
+        tl, scratch = (c.label for c in spec.transfer_cells())
+        paired, reference, against = transfer_comparison(by, tl, scratch), scratch, "scratch"
+    else:
+        paired, reference, against = comparisons(grid), BASELINE_CURRICULUM, "PointNav"
     rows = []
     labels = [c.label for c in spec.transfer_cells()] if transfer else list(spec.curricula)
     curriculum_of = {c.label: c.curriculum for c in [*spec.cells(), *spec.transfer_cells()]}
@@ -160,9 +165,18 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
         p = paired.get(cur)
         rows.append([cur, f"{wp} A* waypoints" if wp else "final goal", f"{len(runs)}/{n_seeds}",
                      *(str(est[k]) for k in METRICS), eff,
-                     "reference" if cur == BASELINE_CURRICULUM and not transfer else (str(p) if p else "-"),
-                     "-" if p is None else p.verdict(), *paper_numbers(cur, curriculum_of[cur])])
+                     "reference" if cur == reference else (str(p) if p else "-"),
+                     "-" if p is None else p.verdict(against), *paper_numbers(cur, curriculum_of[cur])])
     return rows
+
+
+def transfer_comparison(by: dict[str, list[RunResult]], tl: str, scratch: str) -> dict[str, Paired]:
+    """TL-SWP against SWP-10 from scratch on the same test episodes of the other home (when both finished)."""
+    mine = _episode_means(by.get(tl, []), "spl")
+    ref = _episode_means(by.get(scratch, []), "spl")
+    if mine is None or ref is None or len(mine) != len(ref):
+        return {}
+    return {tl: paired_difference(mine, ref)}
 
 
 def _int_ci(ci: MeanCI) -> str:
@@ -204,7 +218,8 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
     if spec.transfer:
         parts += [f"Transfer to {TRANSFER_SCENE} (its benchmark's held-out episodes): TL-SWP fine-tunes the best "
                   f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
-                  "policy, at the same budget.", markdown_table(TABLE_HEAD, table_rows(spec, results, transfer=True))]
+                  "policy, at the same budget; TL-SWP's paired column compares it with scratch on the same episodes.",
+                  markdown_table(TABLE_HEAD, table_rows(spec, results, transfer=True))]
     md = "\n\n".join(parts) + "\n"
     out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
     for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, rows))):
