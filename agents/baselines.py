@@ -20,6 +20,12 @@ from curricula.planner import SAFETY_MARGIN, make_path
 from scene_import.navmap import NavMap
 from tasks.motion import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, TURN_STEP
 
+# The version of each baseline's behaviour, part of its leaderboard identity: bump it when the agent (or the
+# planner it follows) plays differently, and the next ``submit_baselines`` plays it again and its entry
+# replaces the old version's. Oracle v2 follows ``curricula.AStarPlanner`` (commit 26e4a98; SPL 0.922 -> 0.994
+# on pointnav-quantico-v1's 500 episodes).
+BASELINE_VERSIONS = {"random": 1, "oracle": 2}
+
 
 class RandomAgent:
     """Uniformly random actions over ``num_actions``, seeded."""

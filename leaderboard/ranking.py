@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .store import METRICS, NOT_STORED
+
 Z95 = 1.96
 RANKED_METRICS = ("spl", "success", "softspl")
 
@@ -72,6 +74,7 @@ class Entry:
     estimates: dict[str, Estimate] = field(default_factory=dict)
     created: str = ""
     full_episodes: int | None = None  # the benchmark's episode count; fewer: a partial entry, ranked apart
+    plugin_estimates: dict[str, Estimate] = field(default_factory=dict)  # metrics of tasks.metric_plugins, unranked
 
     @property
     def partial(self) -> bool:
@@ -104,6 +107,12 @@ class Entry:
         return str(self.manifest.get("agent_kind", "-"))
 
 
+def plugin_metric_keys(rows: Sequence[dict[str, Any]]) -> set[str]:
+    """The metrics that plugins recorded for every one of ``rows`` (beyond the store's own columns)."""
+    keys = [set(r) - set(METRICS) - set(NOT_STORED) - {"episode_id"} for r in rows]
+    return set.intersection(*keys) if keys else set()
+
+
 def rank_entries(
     submissions: Sequence[dict[str, Any]], episodes_of: Any, method: str = "normal", seed: int = 0
 ) -> list[Entry]:
@@ -120,6 +129,8 @@ def rank_entries(
             m: confidence_interval([r[m] for r in rows], method, seed, bounds=(0.0, 1.0))
             for m in RANKED_METRICS
         }
+        plugins = {m: confidence_interval([r[m] for r in rows], method, seed)
+                   for m in sorted(plugin_metric_keys(rows))}
         entries.append(
             Entry(
                 0,
@@ -130,6 +141,7 @@ def rank_entries(
                 sub["manifest"],
                 est,
                 sub.get("created", ""),
+                plugin_estimates=plugins,
             )
         )
     entries.sort(key=lambda e: (-e.estimates["spl"].mean, -e.estimates["success"].mean, e.submission_id))

@@ -18,7 +18,7 @@ from scene_import.paths import data_root
 
 from .benchmarks import get_benchmark
 from .errors import LeaderboardError
-from .ranking import COLUMNS, Entry, entry_groups, leaderboard, table_rows
+from .ranking import COLUMNS, Entry, Estimate, entry_groups, leaderboard, table_rows
 from .store import Store
 from .submit import artifacts_dir
 
@@ -144,6 +144,16 @@ def _videos_html(videos: list[str]) -> str:
     return f'<p class="muted">RGB | depth | top-down map with the path so far and the goal</p>{tags}'
 
 
+def _metrics_table(estimates: dict[str, Estimate]) -> str:
+    rows = "".join(
+        f'<tr><th class="l">{html.escape(k)}</th><td>{est.mean:.3f}</td><td>[{est.low:.3f}, {est.high:.3f}]</td>'
+        f"<td>{est.n}</td></tr>"
+        for k, est in estimates.items()
+    )
+    return ('<table><thead><tr><th class="l">metric</th><th>mean</th><th>95% CI</th><th>episodes</th></tr>'
+            f"</thead><tbody>{rows}</tbody></table>")
+
+
 def _entry_page(store: Store, e: Entry, images: dict[str, str], videos: list[str] | None = None) -> str:
     m = e.manifest
     facts = [
@@ -163,17 +173,13 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str], videos: list[str
     rows = "".join(
         f'<tr><th class="l">{html.escape(k)}</th><td class="l">{html.escape(str(v))}</td></tr>' for k, v in facts
     )
-    metrics = "".join(
-        f'<tr><th class="l">{k}</th><td>{est.mean:.3f}</td><td>[{est.low:.3f}, {est.high:.3f}]</td>'
-        f"<td>{est.n}</td></tr>"
-        for k, est in e.estimates.items()
-    )
     body = [
         f'<p><a href="../index.html">&larr; leaderboard</a></p><h1>#{e.rank} {html.escape(e.name)}</h1>',
         f"<table>{rows}</table>",
-        '<h2>Metrics</h2><table><thead><tr><th class="l">metric</th><th>mean</th><th>95% CI</th>'
-        f"<th>episodes</th></tr></thead><tbody>{metrics}</tbody></table>",
+        "<h2>Metrics</h2>" + _metrics_table(e.estimates),
     ]
+    if e.plugin_estimates:
+        body.append("<h2>Plugin metrics (not ranked)</h2>" + _metrics_table(e.plugin_estimates))
     for key, label in (
         ("training_curve", "Training curve"),
         ("trajectories", "Test trajectories (top-down)"),

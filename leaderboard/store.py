@@ -212,9 +212,21 @@ class Store:
         ).fetchone()
         return None if row is None else _submission(row)
 
-    def check_name(self, name: str, checkpoint_sha256: str) -> None:
-        """Raise if ``name`` already belongs to another checkpoint."""
-        _check_name(self.conn.cursor(), name, checkpoint_sha256)
+    def check_name(self, name: str, checkpoint_sha256: str, allow: Sequence[str] = ()) -> None:
+        """Raise if ``name`` already belongs to another checkpoint (other than those in ``allow``)."""
+        _check_name(self.conn.cursor(), name, checkpoint_sha256, allow)
+
+    def older_baselines(self, name: str, agent_kind: str, checkpoint_sha256: str) -> tuple[str, ...]:
+        """The other checkpoints submitted as ``name`` that are versions of the built-in baseline ``agent_kind``
+        (``submit_baselines`` writes their ``code_version`` as ``baseline-...``)."""
+        rows = self.conn.execute("SELECT checkpoint_sha256, manifest FROM submissions WHERE name = ?", (name,))
+        found = set()
+        for sha, text in rows:
+            m = json.loads(text)
+            if (sha != checkpoint_sha256 and m.get("agent_kind") == agent_kind
+                    and str(m.get("code_version", "")).startswith("baseline")):
+                found.add(sha)
+        return tuple(sorted(found))
 
     def name_taken(self, name: str, checkpoint_sha256: str) -> bool:
         """Whether ``name`` already belongs to another checkpoint."""
@@ -231,8 +243,13 @@ class Store:
         eval_seconds: float,
         trajectories: Sequence[dict[str, Any]] = (),
         source: str | None = None,
+        replaces: Sequence[str] = (),
     ) -> tuple[int, bool]:
-        """Insert a submission and its episode rows; ``(id, False)`` if this checkpoint is already ranked."""
+        """Insert a submission and its episode rows; ``(id, False)`` if this checkpoint is already ranked.
+
+        ``replaces``: checkpoints that may hold ``name`` too; their entries on ``benchmark`` are deleted in the same
+        transaction (an older version of a baseline).
+        """
         if not episodes:
             raise LeaderboardError(f"submission {name!r} has no episode results")
         with self.transaction() as cur:
@@ -242,7 +259,7 @@ class Store:
             ).fetchone()
             if row is not None:
                 return int(row[0]), False
-            _check_name(cur, name, checkpoint_sha256)
+            _check_name(cur, name, checkpoint_sha256, replaces)
             bench = cur.execute(
                 "SELECT episodes_sha256 FROM benchmarks WHERE name = ?", (benchmark,)
             ).fetchone()
@@ -253,6 +270,8 @@ class Store:
                     f"results of {name!r} were played on episodes {episodes_sha256[:12]}..., "
                     f"benchmark {benchmark!r} uses {bench[0][:12]}..."
                 )
+            cur.executemany("DELETE FROM submissions WHERE name = ? AND checkpoint_sha256 = ? AND benchmark = ?",
+                            [(name, sha, benchmark) for sha in replaces])
             cur.execute(
                 "INSERT INTO submissions (name, checkpoint_sha256, benchmark, episodes_sha256, manifest, "
                 "source, eval_seconds, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -364,17 +383,17 @@ def _check_sha(found: dict[str, Any], episodes_path: str | Path, episodes_sha256
         )
 
 
-def _name_owner(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> str | None:
-    """The sha256 of another checkpoint submitted as ``name``, or None."""
-    row = cur.execute(
+def _name_owner(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str, allow: Sequence[str] = ()) -> str | None:
+    """The sha256 of another checkpoint (not in ``allow``) submitted as ``name``, or None."""
+    rows = cur.execute(
         "SELECT checkpoint_sha256 FROM submissions WHERE name = ? AND checkpoint_sha256 != ?",
         (name, checkpoint_sha256),
-    ).fetchone()
-    return None if row is None else str(row[0])
+    )
+    return next((str(r[0]) for r in rows if r[0] not in allow), None)
 
 
-def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str) -> None:
-    owner = _name_owner(cur, name, checkpoint_sha256)
+def _check_name(cur: sqlite3.Cursor, name: str, checkpoint_sha256: str, allow: Sequence[str] = ()) -> None:
+    owner = _name_owner(cur, name, checkpoint_sha256, allow)
     if owner is not None:
         raise LeaderboardError(
             f"submission name {name!r} is already used by another checkpoint "

@@ -3,7 +3,8 @@
 A run folder holds ``manifest.json`` naming its checkpoint (relative path) and optional artifacts
 (training curve and trajectory PNGs); a bare checkpoint ``X.pt`` / ``X.safetensors`` takes its manifest
 from ``X.json`` beside it or from ``--manifest``. Baselines without weights (random, oracle) are
-submitted as a manifest alone; their identity is the hash of the manifest's canonical JSON.
+submitted as a manifest alone; their identity is the hash of the manifest fields that change their actions
+(kind, code version, extra; seed and sensor where they matter).
 """
 
 from __future__ import annotations
@@ -169,9 +170,10 @@ def _read_manifest(path: Path) -> Manifest:
 
 
 def _manifest_identity(m: Manifest) -> str:
-    """A weightless agent's identity: what changes its actions (the seed only if seeded, the sensor only if visual)."""
+    """A weightless agent's identity: what changes its actions (its code version, the seed only if seeded, the sensor
+    only if visual)."""
     kind = get_kind(m.agent_kind)
-    ident: dict[str, Any] = {"agent_kind": m.agent_kind, "extra": m.extra}
+    ident: dict[str, Any] = {"agent_kind": m.agent_kind, "code_version": m.code_version, "extra": m.extra}
     if kind.seeded:
         ident["seed"] = m.seed
     if kind.visual:

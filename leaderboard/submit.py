@@ -28,11 +28,14 @@ class SubmitOutcome:
     submission_id: int | None = None
     failure_id: int | None = None
     result: EvalResult | None = None
+    replaced: int = 0  # entries of an older version of this baseline that the new entry replaced
 
     @property
     def message(self) -> str:
         if self.status == "ranked":
-            return f"{self.name}: ranked on {self.benchmark} (entry {self.submission_id})"
+            n = self.replaced
+            older = f"; replaces {n} {'entry' if n == 1 else 'entries'} of its older version" if n else ""
+            return f"{self.name}: ranked on {self.benchmark} (entry {self.submission_id}{older})"
         if self.status == "duplicate":
             return (
                 f"{self.name}: checkpoint {self.sha256[:12]}... is already on {self.benchmark} "
@@ -68,12 +71,15 @@ def submit(
     limits: EvalLimits | None = None,
     seed: int = 0,
     videos: int = 0,
+    supersede_baseline: bool = False,
 ) -> SubmitOutcome:
     """Evaluate ``target`` (run folder, checkpoint or manifest) on ``benchmark`` and record it.
 
     User errors (bad file, unknown benchmark, tampered episodes, name taken, locked database) raise a
     LeaderboardError before anything is written; agent faults return ``status='failed'`` with a failure row.
     ``videos``: MP4s of that many of its test episodes are kept beside the database for the site.
+    ``supersede_baseline``: ``name`` may belong to earlier versions of the same built-in baseline; the new
+    entry replaces theirs on ``benchmark`` in the same transaction (``submit_baselines``).
     """
     check_name(name, "submission name")
     sub = load_submission(target, manifest)
@@ -82,7 +88,8 @@ def submit(
         existing = store.find_submission(sub.sha256, benchmark)
         if existing is not None:
             return SubmitOutcome("duplicate", existing["name"], benchmark, sub.sha256, existing["id"])
-        store.check_name(name, sub.sha256)
+        stale = store.older_baselines(name, sub.manifest.agent_kind, sub.sha256) if supersede_baseline else ()
+        store.check_name(name, sub.sha256, allow=stale)
     result = evaluate(sub, prepared, limits or EvalLimits(), seed)
     with Store.open(root, db) as store:
         if not result.ok:
@@ -93,6 +100,7 @@ def submit(
         _copy_artifacts(sub, artifacts_dir(store, sub.sha256, benchmark))
         if videos > 0:
             _write_videos(prepared, result, artifacts_dir(store, sub.sha256, benchmark) / "videos", videos)
+        replaced = sum(e["checkpoint_sha256"] in stale and e["name"] == name for e in store.submissions(benchmark))
         sid, created = store.add_submission(
             name,
             sub.sha256,
@@ -103,9 +111,10 @@ def submit(
             result.seconds,
             result.trajectories,
             source=str(Path(target).expanduser().resolve()),
+            replaces=stale,
         )
     return SubmitOutcome(
-        "ranked" if created else "duplicate", name, benchmark, sub.sha256, sid, result=result
+        "ranked" if created else "duplicate", name, benchmark, sub.sha256, sid, result=result, replaced=replaced
     )
 
 
@@ -133,10 +142,13 @@ def submit_baselines(
     """Submit the random and A* oracle baselines (manifests in ``<data_root>/baselines``) to a benchmark.
 
     Both are blind (the sensor size is not part of their identity) and the oracle ignores its seed, so a
-    resubmission at another size or seed is recognised as the same entry. Played on fewer episodes than the
-    benchmark's file (``limits.max_episodes``), each is an entry of its own named for the count
-    (``random-50ep``), ranked apart from full-set entries.
+    resubmission at another size or seed is recognised as the same entry. Their version
+    (``agents.baselines.BASELINE_VERSIONS``) is, so a baseline whose behaviour changed is played again and
+    replaces its older entry. Played on fewer episodes than the benchmark's file (``limits.max_episodes``),
+    each is an entry of its own named for the count (``random-50ep``), ranked apart from full-set entries.
     """
+    from agents.baselines import BASELINE_VERSIONS
+
     with Store.open(root, db) as store:
         full = prepare_benchmark(benchmark, store, root).n_episodes
     n = full if limits is None or limits.max_episodes is None else min(full, limits.max_episodes)
@@ -149,11 +161,12 @@ def submit_baselines(
             agent_kind=kind,
             preset="-",
             seed=seed,
-            code_version="baseline",
+            code_version=f"baseline-{kind}-v{BASELINE_VERSIONS[kind]}",
             sensor_width=sensor_size,
             sensor_height=sensor_size,
             extra={} if n == full else {"episodes": n},
         )
         m.save(folder / "manifest.json")
-        out.append(submit(folder, entry_name + suffix, benchmark, root, db, limits=limits, seed=seed, videos=videos))
+        out.append(submit(folder, entry_name + suffix, benchmark, root, db, limits=limits, seed=seed, videos=videos,
+                          supersede_baseline=True))
     return out

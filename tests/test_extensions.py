@@ -19,7 +19,7 @@ import tests.ext_plugins  # noqa: F401  (registers the extensions)
 from benchmark.cli import main as cli_main
 from benchmark.run import check_task
 from curricula import CurriculumError, curriculum_names, curriculum_spec, make_curriculum, register_curriculum
-from leaderboard import BenchmarkDef, Manifest, Store, register_benchmark_def
+from leaderboard import BenchmarkDef, Manifest, Store, build_site, leaderboard, register_benchmark_def
 from leaderboard.registry import get_kind
 from leaderboard.store import METRICS
 from scene_import import build_procedural, plugins
@@ -123,6 +123,14 @@ def test_run_eval_and_submit_agree_episode_for_episode(run_dir, tmp_path):
     stored = [*METRICS, "excess_path_test"]  # the plugin metric is recorded too
     assert [{m: r[m] for m in stored} for r in rows] == [{m: e[m] for m in stored} for e in own]
     assert own[0]["excess_path_test"] == pytest.approx(own[0]["path_length"] - own[0]["geodesic_distance"])
+    with Store.open(run_dir.parent.parent) as store:  # shown unranked beside the ranked metrics, on the site too
+        entry = next(e for e in leaderboard(store, BENCH.name) if e.name == "ext-policy")
+        site = build_site(store, tmp_path / "site", BENCH.name, run_dir.parent.parent)
+    assert list(entry.plugin_estimates) == ["excess_path_test"]
+    assert entry.plugin_estimates["excess_path_test"].mean == pytest.approx(
+        sum(e["excess_path_test"] for e in own) / len(own))
+    page = (site.parent / "entries").glob("*.html")
+    assert any("Plugin metrics" in f.read_text() and "excess_path_test" in f.read_text() for f in page)
 
 
 @pytest.mark.slow

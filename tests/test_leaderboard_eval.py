@@ -372,6 +372,26 @@ def test_main_job_after_a_smoke_run_records_policy_and_baselines(root, tmp_path,
     assert {"main-run", "main-run-100"} <= names  # the earlier entry stays; the new one is named by its steps
 
 
+def test_a_new_baseline_version_is_played_again_and_replaces_its_old_entry(root, tmp_path, monkeypatch):
+    from agents import baselines
+    from leaderboard import submit_baselines
+
+    one = EvalLimits(**{**vars(LIMITS), "max_episodes": 1})
+    monkeypatch.setitem(baselines.BASELINE_VERSIONS, "oracle", 1)
+    old = {o.name: o for o in submit_baselines(BENCH.name, root, limits=one)}
+    monkeypatch.setitem(baselines.BASELINE_VERSIONS, "oracle", 2)
+    new = {o.name: o for o in submit_baselines(BENCH.name, root, limits=one)}
+    assert new["random-1ep"].status == "duplicate"  # its version did not change
+    oracle = new["oracle-astar-1ep"]
+    assert oracle.status == "ranked" and oracle.replaced == 1 and "replaces 1 entry" in oracle.message
+    assert oracle.sha256 != old["oracle-astar-1ep"].sha256
+    entries = [s for s in Store.open(root).submissions(BENCH.name) if s["name"] == "oracle-astar-1ep"]
+    assert [(s["id"], s["manifest"]["code_version"]) for s in entries] == [(oracle.submission_id,
+                                                                            "baseline-oracle-v2")]
+    with pytest.raises(LeaderboardError, match="already used"):  # the name stays the baseline's
+        submit(policy_run(tmp_path / "user-run"), "oracle-astar-1ep", BENCH.name, root, limits=one)
+
+
 def test_eval_pins_nothing_and_an_unusable_file_is_never_pinned(tmp_path, capsys):
     from scene_import import build_procedural
     from tasks.episodes import save_episodes
