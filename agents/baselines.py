@@ -27,6 +27,11 @@ from tasks.motion import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, TURN_STEP
 BASELINE_VERSIONS = {"random": 1, "oracle": 2}
 
 
+def baseline_code_version(kind: str) -> str:
+    """The ``code_version`` of the built-in baseline ``kind`` in its manifest: ``baseline-<kind>-v<N>``."""
+    return f"baseline-{kind}-v{BASELINE_VERSIONS[kind]}"
+
+
 class RandomAgent:
     """Uniformly random actions over ``num_actions``, seeded."""
 

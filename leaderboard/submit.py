@@ -147,7 +147,7 @@ def submit_baselines(
     replaces its older entry. Played on fewer episodes than the benchmark's file (``limits.max_episodes``),
     each is an entry of its own named for the count (``random-50ep``), ranked apart from full-set entries.
     """
-    from agents.baselines import BASELINE_VERSIONS
+    from agents.baselines import baseline_code_version
 
     with Store.open(root, db) as store:
         full = prepare_benchmark(benchmark, store, root).n_episodes
@@ -161,7 +161,7 @@ def submit_baselines(
             agent_kind=kind,
             preset="-",
             seed=seed,
-            code_version=f"baseline-{kind}-v{BASELINE_VERSIONS[kind]}",
+            code_version=baseline_code_version(kind),
             sensor_width=sensor_size,
             sensor_height=sensor_size,
             extra={} if n == full else {"episodes": n},

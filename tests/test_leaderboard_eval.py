@@ -127,9 +127,14 @@ def root(tmp_path_factory):
 
 
 def baseline(root, kind: str, seed: int = 0):
+    """A manifest of agent kind ``kind``; the built-in baselines' as ``submit_baselines`` writes it."""
+    from agents.baselines import BASELINE_VERSIONS, baseline_code_version
+
     folder = root / "subs" / f"{kind}-{seed}"
     folder.mkdir(parents=True, exist_ok=True)
-    Manifest(agent_kind=kind, seed=seed, sensor_width=32, sensor_height=32).save(folder / "manifest.json")
+    version = baseline_code_version(kind) if kind in BASELINE_VERSIONS else ""
+    Manifest(agent_kind=kind, seed=seed, sensor_width=32, sensor_height=32,
+             code_version=version).save(folder / "manifest.json")
     return folder
 
 
