@@ -6,7 +6,7 @@ so runs made before the dataclass resume unchanged.
 ``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 60 minutes
 on a fresh 2-core machine at 64x64 (VAE, latent cache, 2.5M training steps, evaluation). ``paper``: the paper's
 sizes (192 px VAE, ~80k-episode curricula; its VAE alone is days of this CPU). ``paper-schedule``: the paper's
-curricula and budget with the cpu preset's VAE (about 3.5 hours here).
+curricula and budget with the cpu preset's VAE (about 3.4 hours here).
 The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset, with the
 paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PAPER_PPO``).
 """
@@ -116,11 +116,11 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "save_interval": 20,
         "curriculum_scale": 0.25,
         "steps_per_episode": 72,
-        "expected_sps": {"cached": 1450, "rendered": 250},
+        "expected_sps": {"cached": 1400, "rendered": 250},  # main job: 1 430 (2026-12-14), 1 374 (2026-12-15)
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
-        "expected_minutes": {"vae": 3.6, "cache": 10.0, "eval": 14.4},  # the fresh-machine main job (README)
+        "expected_minutes": {"vae": 3.7, "cache": 12.2, "eval": 8.9},  # the fresh-machine main job (README)
     }),
     "paper": ExperimentPreset(**{
         "sensor": 192,
