@@ -6,12 +6,16 @@ waypoint of a curriculum is only ever approached from its neighbourhood, and one
 (~9 ms on a 216 x 219 grid) would cost more than the rest of a training step: a waypoint's field is exact up to
 ``band`` metres (the distance from the previous goal plus ``WAYPOINT_MARGIN``) and reads ``band`` beyond it.
 It is computed on the window that holds every point within ``band`` (a geodesic no longer than ``band`` cannot
-leave it), with scikit-fmm's narrow band, about 5x faster.
+leave it), with scikit-fmm's narrow band, about 5x faster. Waypoint windows are kept too, in an LRU bounded
+in bytes: under a curriculum every training episode comes back with the same waypoints, and one window's fast
+marching (~2 ms) was most of a cached training step at the WP-N stages.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any
 
 import numpy as np
 import skfmm
@@ -19,27 +23,54 @@ import skfmm
 from scene_import import DistanceField, NavMap
 
 WAYPOINT_MARGIN = 2.5  # metres of exact field beyond the previous goal's distance
+WAYPOINT_CACHE_BYTES = 256 * 2**20  # default bound of the waypoint-window LRU
+
+
+class BoundedLRU:
+    """A least-recently-used map whose entries' ``size(value)`` sum stays within ``limit``."""
+
+    def __init__(self, limit: int, size: Callable[[Any], int]) -> None:
+        self.limit, self.size, self.used = int(limit), size, 0
+        self._items: OrderedDict[Hashable, Any] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: Hashable, make: Callable[[], Any]) -> Any:
+        """The value of ``key``, made by ``make()`` (and kept, evicting the oldest, if it fits) when missing."""
+        value = self._items.get(key)
+        if value is not None:
+            self._items.move_to_end(key)
+            return value
+        value = make()
+        cost = self.size(value)
+        if cost <= self.limit:
+            self._items[key] = value
+            self.used += cost
+            while self.used > self.limit:
+                self.used -= self.size(self._items.popitem(last=False)[1])
+        return value
 
 
 class GoalFieldCache:
-    """``fields(goals, start)``: one (nx, ny) float field per goal of a sequence; LRU over final goals."""
+    """``fields(goals, start)``: one (nx, ny) float field per goal of a sequence; LRUs over final goals (by count)
+    and over waypoint windows (by bytes)."""
 
-    def __init__(self, navmap: NavMap, capacity: int = 128) -> None:
+    def __init__(self, navmap: NavMap, capacity: int = 128, waypoint_bytes: int = WAYPOINT_CACHE_BYTES) -> None:
         self.navmap = navmap
         self.capacity = int(capacity)
-        self._final: OrderedDict[tuple[int, int], np.ndarray] = OrderedDict()
+        self._final = BoundedLRU(self.capacity, lambda _field: 1)
+        self._near = BoundedLRU(waypoint_bytes, lambda window: window[2].nbytes)
+        self._elsewhere: dict[int, np.ndarray] = {}  # island -> cells off it
+
+    def waypoint_usage(self) -> tuple[int, int]:
+        """Waypoint windows kept and their bytes."""
+        return len(self._near), self._near.used
 
     def final_field(self, goal_xy: np.ndarray) -> np.ndarray:
         """The whole geodesic field of a final goal (inf off its island), cached by goal cell."""
         key = tuple(int(v) for v in self.navmap.world_to_cell(goal_xy))
-        field = self._final.get(key)
-        if field is None:
-            field = DistanceField(self.navmap, goal_xy).field.astype(np.float32)
-            self._final[key] = field
-            if len(self._final) > self.capacity:
-                self._final.popitem(last=False)
-        self._final.move_to_end(key)
-        return field
+        return self._final.get(key, lambda: DistanceField(self.navmap, goal_xy).field.astype(np.float32))
 
     def waypoint_field(self, goal_xy: np.ndarray, band: float) -> np.ndarray:
         """Geodesic distance to a waypoint, exact up to ``band`` metres and ``band`` beyond."""
@@ -47,6 +78,19 @@ class GoalFieldCache:
         gi, gj = (int(v) for v in nav.world_to_cell(goal_xy))
         if not (nav.in_grid(np.array([gi, gj])) and nav.free[gi, gj]):
             return self.final_field(goal_xy)  # DistanceField raises the error that names the point
+        i0, j0, window = self._near.get((gi, gj, float(band)), lambda: self._near_window(gi, gj, float(band)))
+        island = int(nav.islands[gi, gj])
+        if island not in self._elsewhere:
+            self._elsewhere[island] = nav.islands != island
+        field = np.full(nav.shape, band, dtype=np.float32)
+        field[self._elsewhere[island]] = np.inf
+        field[i0:i0 + window.shape[0], j0:j0 + window.shape[1]] = window
+        return field
+
+    def _near_window(self, gi: int, gj: int, band: float) -> tuple[int, int, np.ndarray]:
+        """Fast marching from cell (gi, gj) on the window that holds every point within ``band``: its corner
+        and values (``band`` past the band, inf off the goal's island)."""
+        nav = self.navmap
         r = int(np.ceil(band / nav.resolution)) + 2
         i0, j0 = max(0, gi - r), max(0, gj - r)
         i1, j1 = min(nav.shape[0], gi + r + 1), min(nav.shape[1], gj + r + 1)
@@ -57,10 +101,7 @@ class GoalFieldCache:
         window = np.asarray(np.ma.filled(near, band), dtype=np.float32)
         window = np.minimum(np.where(off, band, window), band)
         window[gi - i0, gj - j0] = 0.0
-        field = np.full(nav.shape, band, dtype=np.float32)
-        field[nav.islands != nav.islands[gi, gj]] = np.inf
-        field[i0:i1, j0:j1] = np.where(off, field[i0:i1, j0:j1], window)
-        return field
+        return i0, j0, np.where(off, np.float32(np.inf), window)
 
     def fields(self, goals: np.ndarray, start_xy: np.ndarray) -> list[np.ndarray]:
         """Fields of a goal sequence (K, 2): waypoints near-field, the last goal whole."""

@@ -16,7 +16,7 @@ from scene_import import NavMap
 
 from . import metrics
 from .episodes import Episode
-from .goal_fields import GoalFieldCache
+from .goal_fields import WAYPOINT_CACHE_BYTES, GoalFieldCache
 from .goals import GoalProvider, checked_goal_sequence
 from .metric_plugins import plugin_metrics
 from .motion import STOP, FieldStack, TorchNavMap, move
@@ -29,13 +29,14 @@ class NavCore:
     """State of ``num_envs`` agents on one navmap; ``begin`` starts episodes, ``step`` moves every agent."""
 
     def __init__(self, navmap: NavMap, num_envs: int, device: torch.device | str = "cpu",
-                 stop_action: bool = False, field_capacity: int = 128) -> None:
+                 stop_action: bool = False, field_capacity: int = 128,
+                 waypoint_bytes: int = WAYPOINT_CACHE_BYTES) -> None:
         self.device = torch.device(device)
         self.num_envs = int(num_envs)
         self.stop_action = bool(stop_action)
         self.nav = TorchNavMap(navmap, self.device)
         self.fields = FieldStack(self.nav, self.num_envs)
-        self.goal_fields = GoalFieldCache(navmap, field_capacity)
+        self.goal_fields = GoalFieldCache(navmap, field_capacity, waypoint_bytes)
         n, dev = self.num_envs, self.device
         self.pos = torch.zeros((n, 2), device=dev)
         self.yaw, self.d0, self.prev_d, self.d_final = (torch.zeros(n, device=dev) for _ in range(4))

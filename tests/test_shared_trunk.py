@@ -66,3 +66,42 @@ def test_bootstrap_value_leaves_the_rollout_hidden_state():
         alg.critic(runner.env._draw())  # other observations: the trunk runs and advances the LSTM
         alg.critic.reset(hidden_state=saved)
     assert all(torch.equal(a, b) for a, b in zip(h, alg.actor.get_hidden_state(), strict=True))
+
+
+def test_update_skips_the_padding_with_the_padded_result():
+    """The update's trunk and LSTM skip most of rsl-rl's trajectory padding: the same output and gradients as
+    running both on every padded step."""
+    from rsl_rl.models.mlp_model import MLPModel
+    from rsl_rl.utils import split_and_pad_trajectories
+    from tensordict import TensorDict
+
+    actor = make_runner().alg.actor
+    torch.manual_seed(1)
+    steps, envs = 8, 4
+    dones = (torch.rand(steps, envs, 1) < 0.3).float()
+    obs = TensorDict({"policy": torch.randn(steps, envs, 260)}, batch_size=[steps, envs])
+    padded, masks = split_and_pad_trajectories(obs, dones)
+    assert masks.sum() == steps * envs and masks.numel() > steps * envs  # episodes ended: there is padding
+    hidden = tuple(torch.randn(1, masks.shape[1], 256) for _ in range(2))
+
+    def padded_reference() -> torch.Tensor:  # rsl-rl's way: the trunk on every padded step
+        latent = actor.trunk(actor.inputs(MLPModel.get_latent(actor, padded)))
+        return actor.rnn(latent, masks, hidden)
+
+    rows, lstm_rows = [], []
+    hooks = [actor.trunk.register_forward_hook(lambda _m, args, _out: rows.append(args[0].shape[:-1].numel())),
+             actor.rnn.rnn.register_forward_hook(lambda _m, args, _out: lstm_rows.append(args[0].shape[:-1].numel()))]
+    ours = actor.get_latent(padded, masks, hidden)
+    for hook in hooks:
+        hook.remove()
+    assert rows == [steps * envs]  # the real steps, not the padded ones
+    assert steps * envs <= sum(lstm_rows) < masks.numel()
+    ours.square().sum().backward()
+    grads = [p.grad.clone() for p in actor.trunk.parameters()]
+    actor.zero_grad()
+    ref = padded_reference()
+    ref.square().sum().backward()
+    assert ours.shape == (steps, envs, 256)
+    torch.testing.assert_close(ours, ref)
+    for g, p in zip(grads, actor.trunk.parameters(), strict=True):
+        torch.testing.assert_close(g, p.grad)

@@ -30,6 +30,7 @@ from tasks.pointnav_env import MAX_EPISODE_STEPS
 from tasks.vector import METRIC_KEYS
 
 FIELD_CAPACITY = 4096  # final-goal distance fields kept: every training goal, after the first visits
+WAYPOINT_BYTES = 2**30  # waypoint windows kept: most of a curriculum stage's (quantico-0: ~1.3 GB at WP-10)
 
 
 class CachedPointNavEnv:
@@ -52,7 +53,7 @@ class CachedPointNavEnv:
         self.num_actions = 4 if stop_action else 3
         self.max_episode_steps = MAX_EPISODE_STEPS
         self.goal_provider = goal_provider or FinalGoalProvider()
-        self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY)
+        self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY, WAYPOINT_BYTES)
         self.steps = torch.zeros(self.num_envs, device=self.device)
         self.snap_yaw = snap_yaw
         self.order = EpisodeOrder(len(episodes), shuffle, seed)
