@@ -116,11 +116,11 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {
         "save_interval": 20,
         "curriculum_scale": 0.25,
         "steps_per_episode": 72,
-        "expected_sps": {"cached": 1400, "rendered": 250},  # main job: 1 430 (2026-12-14), 1 374 (2026-12-15)
+        "expected_sps": {"cached": 1700, "rendered": 250},  # main job: 1 374 (3768f70), 1 714 (77a69e7)
         "ppo": {"num_mini_batches": 2, "num_learning_epochs": 4, **TRAINING_PPO},
         "policy_use_mu": True,
         "torch_threads": 1,
-        "expected_minutes": {"vae": 3.7, "cache": 12.2, "eval": 8.9},  # the fresh-machine main job (README)
+        "expected_minutes": {"vae": 2.7, "cache": 14.4, "eval": 6.9},  # the fresh-machine main job (README)
     }),
     "paper": ExperimentPreset(**{
         "sensor": 192,
