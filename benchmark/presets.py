@@ -3,10 +3,10 @@
 A run stores its preset as a plain dict in ``config.json`` (``get_preset``), and ``--resume`` reads that dict back,
 so runs made before the dataclass resume unchanged.
 
-``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 60 minutes
+``smoke``: the whole pipeline in about 2 minutes (tests, first contact). ``cpu``: the default, about 50 minutes
 on a fresh 2-core machine at 64x64 (VAE, latent cache, 2.5M training steps, evaluation). ``paper``: the paper's
 sizes (192 px VAE, ~80k-episode curricula; its VAE alone is days of this CPU). ``paper-schedule``: the paper's
-curricula and budget with the cpu preset's VAE (about 3.4 hours here).
+curricula and budget with the cpu preset's VAE (about 3 hours here).
 The policy network is the paper's (FC512-tanh, FC256-tanh, LSTM256, FC256-tanh heads) in every preset, with the
 paper's gamma 0.95, clip 0.1, GAE lambda 1.0 and Adam (``agents.policy.config.PAPER_PPO``).
 """

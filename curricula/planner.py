@@ -14,13 +14,13 @@ is within 3 % of the fast-marching geodesic for 99 % of start/goal pairs (8-conn
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 import pyastar2d
 from scipy import ndimage
 
+from scene_import.lru import BoundedLRU
 from scene_import.navmap import NavMap
 
 from .errors import CurriculumError, NoPathError
@@ -90,8 +90,7 @@ class AStarPlanner:
 
     def __init__(self, navmap: NavMap, margin: float = 0.0, cache_size: int = PLAN_CACHE) -> None:
         self.navmap = navmap
-        self.cache_size = int(cache_size)
-        self._plans: OrderedDict[tuple[float, ...], PlannedPath] = OrderedDict()
+        self._plans = BoundedLRU(cache_size, lambda _path: 1)
         clearance = ndimage.distance_transform_edt(navmap.free) * navmap.resolution
         near_wall = navmap.free & (clearance < margin)
         self._weights = np.where(navmap.free, 1.0, np.inf).astype(np.float32)
@@ -113,15 +112,7 @@ class AStarPlanner:
         """The taut A* path from ``start_xy`` to ``goal_xy``; NoPathError when there is none."""
         start = np.asarray(start_xy, dtype=np.float64)[:2]
         goal = np.asarray(goal_xy, dtype=np.float64)[:2]
-        key = (*start.tolist(), *goal.tolist())
-        if key in self._plans:
-            self._plans.move_to_end(key)
-            return self._plans[key]
-        path = self._plan(start, goal)
-        self._plans[key] = path
-        if len(self._plans) > self.cache_size:
-            self._plans.popitem(last=False)
-        return path
+        return self._plans.get((*start.tolist(), *goal.tolist()), lambda: self._plan(start, goal))
 
     def _plan(self, start: np.ndarray, goal: np.ndarray) -> PlannedPath:
         si, gi = self.check_free(start, "start"), self.check_free(goal, "goal")

@@ -100,7 +100,8 @@ def submit(
         _copy_artifacts(sub, artifacts_dir(store, sub.sha256, benchmark))
         if videos > 0:
             _write_videos(prepared, result, artifacts_dir(store, sub.sha256, benchmark) / "videos", videos)
-        replaced = sum(e["checkpoint_sha256"] in stale and e["name"] == name for e in store.submissions(benchmark))
+        replaced = sum(e["checkpoint_sha256"] in stale and e["name"] == name
+                       for e in store.submissions(benchmark)) if stale else 0
         sid, created = store.add_submission(
             name,
             sub.sha256,

@@ -13,43 +13,14 @@ marching (~2 ms) was most of a cached training step at the WP-N stages.
 
 from __future__ import annotations
 
-from collections import OrderedDict
-from collections.abc import Callable, Hashable
-from typing import Any
-
 import numpy as np
 import skfmm
 
 from scene_import import DistanceField, NavMap
+from scene_import.lru import BoundedLRU
 
 WAYPOINT_MARGIN = 2.5  # metres of exact field beyond the previous goal's distance
 WAYPOINT_CACHE_BYTES = 256 * 2**20  # default bound of the waypoint-window LRU
-
-
-class BoundedLRU:
-    """A least-recently-used map whose entries' ``size(value)`` sum stays within ``limit``."""
-
-    def __init__(self, limit: int, size: Callable[[Any], int]) -> None:
-        self.limit, self.size, self.used = int(limit), size, 0
-        self._items: OrderedDict[Hashable, Any] = OrderedDict()
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def get(self, key: Hashable, make: Callable[[], Any]) -> Any:
-        """The value of ``key``, made by ``make()`` (and kept, evicting the oldest, if it fits) when missing."""
-        value = self._items.get(key)
-        if value is not None:
-            self._items.move_to_end(key)
-            return value
-        value = make()
-        cost = self.size(value)
-        if cost <= self.limit:
-            self._items[key] = value
-            self.used += cost
-            while self.used > self.limit:
-                self.used -= self.size(self._items.popitem(last=False)[1])
-        return value
 
 
 class GoalFieldCache:
@@ -58,8 +29,7 @@ class GoalFieldCache:
 
     def __init__(self, navmap: NavMap, capacity: int = 128, waypoint_bytes: int = WAYPOINT_CACHE_BYTES) -> None:
         self.navmap = navmap
-        self.capacity = int(capacity)
-        self._final = BoundedLRU(self.capacity, lambda _field: 1)
+        self._final = BoundedLRU(capacity, lambda _field: 1)
         self._near = BoundedLRU(waypoint_bytes, lambda window: window[2].nbytes)
         self._elsewhere: dict[int, np.ndarray] = {}  # island -> cells off it
 

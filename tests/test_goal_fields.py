@@ -6,7 +6,8 @@ import pytest
 
 import tasks.goal_fields as goal_fields
 from scene_import import DistanceField, build_procedural
-from tasks.goal_fields import BoundedLRU, GoalFieldCache
+from scene_import.lru import BoundedLRU
+from tasks.goal_fields import GoalFieldCache
 
 
 @pytest.fixture(scope="module")
