@@ -369,7 +369,8 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
     total_its = max(1, math.ceil(cfg["budget"] / (per_it * w.size)))
     bar = tqdm(total=total_its * per_it * w.size, desc=f"train {cfg['name']}", unit="step", dynamic_ncols=True,
                disable=not w.main)
-    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed + w.rank)
+    vec = NavVecEnv(env, encoder, curriculum, env.max_episode_steps, on_step=_progress_hook(bar), seed=seed + w.rank,
+                    clock_start=t0)
     rl_cfg = train_cfg(env.num_actions, preset["num_steps_per_env"], preset["save_interval"],
                        ppo=preset["ppo"], run_name=cfg["name"])
     meta = {"preset": preset["name"], "scene": bundle.name, "task": cfg["task"], "nproc": w.size}
@@ -393,7 +394,7 @@ def _run(run_dir: Path, cfg: dict[str, Any], root: Path, t0: float, rebuild_cach
         return {"rank": w.rank, "run_dir": str(run_dir)}
 
     torch.set_num_threads(1)  # evaluation renders: lavapipe needs the other core
-    write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, t_train - t0,
+    write_manifest(run_dir, cfg, runner.last_checkpoint, vae_file, vec.total_steps, vec.wall_seconds(),
                    bool(preset.get("policy_use_mu")))
     # a run that counts for a leaderboard benchmark is evaluated by the leaderboard itself (its loop, its
     # episodes, in its sandboxed process): the run reports what the board ranks

@@ -16,7 +16,7 @@ import torch
 
 from agents.baselines import RandomAgent
 from agents.evaluate import evaluate
-from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, train_cfg
+from agents.policy import NavRunner, NavVecEnv, PolicyAgent, latest_checkpoint, read_policy_checkpoint, train_cfg
 from benchmark.presets import get_preset
 
 SENSOR = 32
@@ -84,6 +84,10 @@ def test_resume_continues_iterations_and_curriculum_stage(home, tmp_path):
     resumed.load(latest_checkpoint(tmp_path / "checkpoints"))
     assert resumed.current_learning_iteration == 2
     assert fresh.stage_info() == stage and vec2.total_steps == vec.total_steps
+    # the run's wall clock goes on from the checkpoint's (what the leaderboard shows as its wall time)
+    saved = read_policy_checkpoint(latest_checkpoint(tmp_path / "checkpoints"))["infos"]["train_state"]
+    assert saved["wall_seconds"] > 0 and vec2.seconds_before == saved["wall_seconds"]
+    assert vec2.wall_seconds() > saved["wall_seconds"]
     quiet(resumed.learn, 1)
     assert latest_checkpoint(tmp_path / "checkpoints").name == "model_2.pt"
     assert fresh.stage_info()["stage"] >= 1  # the schedule never restarts from stage 0

@@ -47,7 +47,7 @@ def plot_training_curve(history: list[dict[str, float]], path: Path, title: str 
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(title)
     if history:
-        ax.legend(loc="upper left")
+        ax.legend(loc="lower right")  # the running means climb towards 1
     else:
         ax.text(0.5, 0.5, "no training episode finished", ha="center", va="center", transform=ax.transAxes)
     ax.grid(alpha=0.3)

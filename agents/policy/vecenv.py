@@ -15,6 +15,7 @@ the same global episode count and curriculum stage. One process keeps counting e
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -69,8 +70,12 @@ class NavVecEnv(VecEnv):
 
     def __init__(self, env: Any, encoder: Any, curriculum: Any = None, max_episode_length: int = 500,
                  on_step: Callable[[NavVecEnv], None] | None = None, seed: int | None = 0,
-                 goal_encoding: str = DEFAULT_GOAL_ENCODING) -> None:
+                 goal_encoding: str = DEFAULT_GOAL_ENCODING, clock_start: float | None = None) -> None:
         goal_dims(goal_encoding)
+        # the run's wall clock: started at ``clock_start`` (time.time(), default now), plus what a resumed
+        # checkpoint had spent before (``wall_seconds``)
+        self.clock_start = time.time() if clock_start is None else float(clock_start)
+        self.seconds_before = 0.0
         self.goal_encoding = goal_encoding
         self.env = env
         self.encoder = encoder
@@ -181,13 +186,20 @@ class NavVecEnv(VecEnv):
             "spl_ema": self.spl_ema,
             "history": {k: [h[k] for h in self.history] for k in ("episode", "success", "spl", "stage")},
             "curriculum": self.curriculum.state_dict() if self.curriculum is not None else None,
+            "wall_seconds": self.wall_seconds(),
         }
+
+    def wall_seconds(self) -> float:
+        """Wall time spent on the steps this env holds: this process's since ``clock_start`` and, after a resume,
+        the checkpoint's (the work after a run's last checkpoint is lost with it, so is its time)."""
+        return self.seconds_before + time.time() - self.clock_start
 
     def load_training_state(self, state: dict[str, Any]) -> None:
         """Restore what ``training_state`` saved (a resumed run continues counters and curriculum stage)."""
         self.total_steps = int(state.get("total_steps", 0))
         self.total_episodes = int(state.get("total_episodes", 0))
         self.success_ema, self.spl_ema = state.get("success_ema"), state.get("spl_ema")
+        self.seconds_before = float(state.get("wall_seconds", 0.0))  # 0 for checkpoints that predate it
         hist = state.get("history") or {}
         keys = ("episode", "success", "spl", "stage")
         self.history = [dict(zip(keys, row, strict=True)) for row in zip(*(hist.get(k, []) for k in keys),
