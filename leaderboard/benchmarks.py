@@ -56,6 +56,7 @@ class BenchmarkDef:
     episodes_file: str = ""  # a benchmark added on a scene: its own file name beside the split files
     episodes_sha256: str = ""  # fixed when the benchmark was added: any other file is refused
     scene_rebuild: str = ""  # the command that rebuilds the scene (added benchmarks; built-ins: from family)
+    transfer_to: str = ""  # the benchmark of the other home a study's TL-SWP rows are tested on (if any)
 
     def episodes_path(self, root: str | Path | None = None) -> Path:
         """``<scenes>/<scene>/episodes/<split>.json.gz`` (where ``benchmark episodes make`` writes), or the
@@ -78,6 +79,7 @@ _BENCHMARKS: dict[str, BenchmarkDef] = {
         "quantico",
         0,
         description="the paper's protocol: the training home, held-out test episodes",
+        transfer_to="pointnav-tl-pleasant-v1",
     ),
     "pointnav-tl-pleasant-v1": BenchmarkDef(
         "pointnav-tl-pleasant-v1",
@@ -92,6 +94,7 @@ _BENCHMARKS: dict[str, BenchmarkDef] = {
         "gibson-quantico",
         0,
         description="a Gibson-scale home matching Gibson's Quantico (85 m2, 6 rooms, furniture, textures)",
+        transfer_to="pointnav-tl-pleasant-v2",
     ),
     "pointnav-tl-pleasant-v2": BenchmarkDef(
         "pointnav-tl-pleasant-v2",

@@ -39,7 +39,7 @@ EXIT_GRACE_S = 30.0  # how long a finished child may take to exit (close its env
 class EvalLimits:
     """Time limits (seconds) and how many episodes' trajectories to keep for plots."""
 
-    episode_s: float = 120.0
+    episode_s: float = 600.0  # a 500-step episode, 8 played at once, on a loaded 2-core CPU took over 120 s
     total_s: float = 4 * 3600.0
     startup_s: float = 600.0
     keep_trajectories: int = 8

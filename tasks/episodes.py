@@ -11,7 +11,7 @@ import gzip
 import json
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +27,48 @@ from .snap import SNAP_TOLERANCE, SnapReport
 
 SPLITS = ("train", "val", "test")
 MIN_GEODESIC = 1.0  # meters, Habitat's lower bound
-MAX_GEODESIC = 30.0  # meters, Habitat's upper bound (scaled down to the home)
-RATIO_THRESHOLD = 1.1  # geodesic / euclidean below this is rejected ...
-RATIO_KEEP_PROB = 0.05  # ... except for this fraction (Habitat's rule)
 STARTS_PER_GOAL = 64  # candidate starts tried per goal distance field
 MAX_EPISODES = 20_000  # per file made or imported (``--max-episodes`` raises it); larger is most likely a typo
 FLOOR_TOLERANCE = 0.5  # meters: a start or goal farther above or below the scene's floor is on another storey
+
+
+@dataclass(frozen=True)
+class EpisodeRules:
+    """How a home's episodes are drawn (every split alike): Habitat's PointNav rules unless the scene's
+    ``scene.json`` has ``episode_rules`` (the Gibson-scale families ask for long, winding episodes).
+
+    An episode has a geodesic distance in ``[min_geodesic, max_geodesic]`` m (the upper end scaled down to 0.8 x
+    the home's diagonal), and geodesic / straight-line distance >= ``min_ratio``, except for a fraction
+    ``keep_easy`` of the pairs below it, which are kept anyway.
+    """
+
+    min_geodesic: float = MIN_GEODESIC
+    max_geodesic: float = 30.0
+    min_ratio: float = 1.1
+    keep_easy: float = 0.05
+
+    def __post_init__(self) -> None:
+        values = asdict(self)
+        bad = [k for k, v in values.items() if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0)]
+        if bad or self.min_geodesic < MIN_GEODESIC or self.max_geodesic <= self.min_geodesic:
+            raise TaskError(
+                f"episode rules {values}: distances are finite meters with {MIN_GEODESIC:g} <= min_geodesic < "
+                "max_geodesic, min_ratio >= 1 and keep_easy in [0, 1]"
+            )
+        if self.min_ratio < 1 or self.keep_easy > 1:
+            raise TaskError(f"episode rules {values}: min_ratio must be >= 1 and keep_easy in [0, 1]")
+
+    @classmethod
+    def of(cls, bundle: SceneBundle) -> EpisodeRules:
+        """The scene's rules (``scene.json`` ``episode_rules``), Habitat's where it names none."""
+        given = bundle.meta.get("episode_rules") or {}
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(given) - known) if isinstance(given, dict) else ["(not an object)"]
+        if unknown:
+            raise TaskError(
+                f"scene {bundle.name!r}: episode_rules has unknown keys {unknown}; known: {', '.join(sorted(known))}"
+            )
+        return cls(**given)
 
 
 @dataclass
@@ -117,11 +153,12 @@ def scene_name_from_id(scene_id: str) -> str:
     return p.name.split(".")[0]
 
 
-def geodesic_range(bundle: SceneBundle) -> tuple[float, float]:
-    """Habitat's [1, 30] m, the upper end scaled to 0.8 x the home's diagonal."""
+def geodesic_range(bundle: SceneBundle, rules: EpisodeRules | None = None) -> tuple[float, float]:
+    """The rules' geodesic range (Habitat's [1, 30] m), the upper end scaled to 0.8 x the home's diagonal."""
+    rules = rules or EpisodeRules.of(bundle)
     bounds = np.asarray(bundle.meta["bounds"], dtype=np.float64)
     diag = float(np.linalg.norm(bounds[1, :2] - bounds[0, :2]))
-    return MIN_GEODESIC, max(MIN_GEODESIC + 0.5, min(MAX_GEODESIC, 0.8 * diag))
+    return rules.min_geodesic, max(rules.min_geodesic + 0.5, min(rules.max_geodesic, 0.8 * diag))
 
 
 def split_rng(split: str, seed: int) -> np.random.Generator:
@@ -144,27 +181,31 @@ def check_episode_count(n: int, cap: int = MAX_EPISODES, option: str = "-n/--num
 
 
 def make_episodes(bundle: SceneBundle, split: str, n: int, seed: int = 0, progress: bool = False) -> list[Episode]:
-    """``n`` episodes on the home's largest island, deterministic by (seed, split)."""
+    """``n`` episodes on the home's largest island by the scene's ``EpisodeRules``, deterministic by (seed, split)."""
     if n < 1:
         raise TaskError(f"number of episodes must be >= 1, got {n}")
     rng = split_rng(split, seed)
     nav = bundle.navmap
-    lo, hi = geodesic_range(bundle)
+    rules = EpisodeRules.of(bundle)
+    lo, hi = geodesic_range(bundle, rules)
     episodes: list[Episode] = []
     tries = 0
     bar = tqdm(total=n, desc=f"episodes {bundle.name}/{split}", disable=not progress, unit="ep")
     while len(episodes) < n:
         tries += 1
         if tries > 50 * n + 200:
-            raise TaskError(f"scene {bundle.name!r}: could not sample episodes with geodesic in [{lo}, {hi:.1f}] m")
+            raise TaskError(
+                f"scene {bundle.name!r}: could not sample episodes with geodesic in [{lo:g}, {hi:.1f}] m and "
+                f"geodesic / straight-line >= {rules.min_ratio:g} ({tries - 1} goals tried): relax its episode_rules"
+            )
         goal = nav.sample_free(rng, 1, island=nav.largest_island)[0]
         field_ = DistanceField(nav, goal)
         starts = nav.sample_free(rng, STARTS_PER_GOAL, island=nav.largest_island)
         geo = field_(starts)
         euc = np.linalg.norm(starts - goal, axis=-1)
         ok = np.isfinite(geo) & (geo >= lo) & (geo <= hi)
-        hard = geo / np.maximum(euc, 1e-9) >= RATIO_THRESHOLD
-        ok &= hard | (rng.random(len(starts)) < RATIO_KEEP_PROB)
+        hard = geo / np.maximum(euc, 1e-9) >= rules.min_ratio
+        ok &= hard | (rng.random(len(starts)) < rules.keep_easy)
         if not ok.any():
             continue
         k = int(rng.choice(np.nonzero(ok)[0]))

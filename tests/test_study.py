@@ -89,6 +89,23 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
     ]
 
 
+def test_a_study_on_the_gibson_scale_home_transfers_to_its_benchmarks_other_home(tmp_path):
+    v2 = resolve_spec("v2", tmp_path, "pointnav,swp10", "1", "smoke", transfer=True, scene="gibson-quantico-0")
+    assert v2.scene == "gibson-quantico-0"
+    assert v2.run_name(v2.cells()[0]) == "pointnav-pointnav-gibson-quantico-0-smoke-s0"
+    assert [(c.task, c.scene) for c in v2.transfer_cells()] == [
+        ("pointnav_tl", "gibson-pleasant-0"),
+        ("pointnav", "gibson-pleasant-0"),
+    ]
+    save_spec(v2, tmp_path)
+    with pytest.raises(StudyError, match="--scene gibson-quantico-0, not quantico-0"):
+        resolve_spec("v2", tmp_path, scene="quantico-0")
+    with pytest.raises(StudyError, match="has no built-in benchmark to test on; study scenes: gibson-quantico-0"):
+        resolve_spec("v3", tmp_path, scene="my-lab")
+    with pytest.raises(StudyError, match="names no transfer home"):
+        resolve_spec("v4", tmp_path, "swp10", "1", "smoke", transfer=True, scene="pleasant-0")
+
+
 def test_t_interval_and_paired_difference_on_known_values():
     ci = t_interval([0.5, 0.7, 0.9])
     assert ci.mean == pytest.approx(0.7) and ci.half == pytest.approx(4.302653 * 0.2 / math.sqrt(3), rel=1e-5)

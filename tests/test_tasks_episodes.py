@@ -3,6 +3,7 @@
 import gzip
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from benchmark.cli import main as cli_main
 from scene_import import AstarNavError, SceneBundle, build_procedural, geodesic_distance
 from tasks.episodes import (
     Episode,
+    EpisodeRules,
     default_episodes_path,
     geodesic_range,
     load_episodes,
@@ -46,6 +48,47 @@ def test_sampling_rules_and_determinism(homes):
     test = make_episodes(home, "test", 30, seed=3)
     train_starts = {tuple(np.round(e.start_xy, 6)) for e in eps}
     assert not train_starts & {tuple(np.round(e.start_xy, 6)) for e in test}
+
+
+def with_rules(home: SceneBundle, rules: dict | None) -> SceneBundle:
+    """The same home with ``episode_rules`` in its metadata (as a family's scene.json would carry them)."""
+    meta = {k: v for k, v in home.meta.items() if k != "episode_rules"}
+    if rules is not None:
+        meta["episode_rules"] = rules
+    return SceneBundle(home.path, meta, home.navmap)
+
+
+def test_scene_episode_rules_draw_long_winding_episodes_and_the_default_is_habitats(homes):
+    _, home, _ = homes
+    habitat = EpisodeRules()
+    assert (habitat.min_geodesic, habitat.min_ratio, habitat.keep_easy) == (1.0, 1.1, 0.05)
+    plain = make_episodes(with_rules(home, None), "test", 12, seed=1)
+    spelled = make_episodes(with_rules(home, {"min_ratio": 1.1, "keep_easy": 0.05}), "test", 12, seed=1)
+    assert [e.to_habitat() for e in spelled] == [e.to_habitat() for e in plain]  # no rules: Habitat's, same draws
+    hard = make_episodes(with_rules(home, {"min_geodesic": 3.0, "min_ratio": 1.3, "keep_easy": 0.0}), "test", 12, 1)
+    ratios = [e.geodesic_distance / e.info["euclidean_distance"] for e in hard]
+    assert min(e.geodesic_distance for e in hard) >= 3.0 and min(ratios) >= 1.3
+    assert np.median(ratios) > np.median([e.geodesic_distance / e.info["euclidean_distance"] for e in plain])
+
+
+@pytest.mark.parametrize(
+    "rules, words",
+    [
+        ({"min_ratio": 0.5}, "min_ratio must be >= 1"),
+        ({"min_geodesic": 9.0, "max_geodesic": 4.0}, "min_geodesic < max_geodesic"),
+        ({"min_ration": 1.5}, "unknown keys ['min_ration']"),
+    ],
+)
+def test_bad_episode_rules_are_one_clear_error(homes, rules, words):
+    _, home, _ = homes
+    with pytest.raises(TaskError, match=re.escape(words)):
+        make_episodes(with_rules(home, rules), "test", 2)
+
+
+def test_rules_no_pair_can_meet_name_the_rules(homes):
+    _, home, _ = homes
+    with pytest.raises(TaskError, match="relax its episode_rules"):
+        make_episodes(with_rules(home, {"min_ratio": 50.0, "keep_easy": 0.0}), "test", 1)
 
 
 def test_round_trip_ours(homes, tmp_path):

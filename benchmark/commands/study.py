@@ -30,6 +30,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="N|LIST",
         help="a count (3: seeds 0,1,2; the default) or a comma-separated list of seeds",
     )
+    p.add_argument(
+        "--scene",
+        default=None,
+        help="the training home; its built-in benchmark tests the grid (default quantico-0: pointnav-quantico-v1; "
+        "gibson-quantico-0: pointnav-quantico-v2)",
+    )
     p.add_argument("--preset", default=None, choices=sorted(EXPERIMENT_PRESETS), help="experiment size (default cpu)")
     p.add_argument(
         "--inputs",
@@ -52,8 +58,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         action="store_const",
         const=True,
         default=None,
-        help="also TL-SWP: fine-tune the best swp10 run on pleasant-0, against swp10 from scratch there "
-        "at the same budget (both tested on pointnav-tl-pleasant-v1)",
+        help="also TL-SWP: fine-tune the best swp10 run on the other home of the scene's benchmark "
+        "(quantico-0: pleasant-0; gibson-quantico-0: gibson-pleasant-0), against swp10 from scratch there "
+        "at the same budget (both tested on that home's benchmark)",
     )
     p.add_argument(
         "--device",
@@ -71,7 +78,15 @@ def handle(args: argparse.Namespace) -> int:
 
     root = data_root(args.data_root)
     spec = resolve_spec(
-        args.name, root, args.curricula, args.seeds, args.preset, args.budget, args.transfer, inputs=args.inputs
+        args.name,
+        root,
+        args.curricula,
+        args.seeds,
+        args.preset,
+        args.budget,
+        args.transfer,
+        inputs=args.inputs,
+        scene=args.scene,
     )
     if args.report:
         files = write_all(spec, root)

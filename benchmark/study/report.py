@@ -24,7 +24,7 @@ from benchmark.rundir import run_path
 from curricula import make_curriculum, waypoints_at_test
 from scene_import.bundle import SceneBundle
 
-from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, TRANSFER_SCENE, Cell, StudySpec, study_dir
+from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, Cell, StudySpec, study_dir, transfer_scene
 from .stats import EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
 
 # The paper's 500-episode test results (SPL, success); WP-N row: its range over N, tested with waypoints.
@@ -265,7 +265,8 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
     parts = ["\n".join(describe(spec, results)), markdown_table(TABLE_HEAD, rows)]
     if spec.transfer:
         parts += [
-            f"Transfer to {TRANSFER_SCENE} (its benchmark's held-out episodes): TL-SWP fine-tunes the best "
+            f"Transfer to {transfer_scene(spec.task, spec.scene)} (its benchmark's held-out episodes): "
+            "TL-SWP fine-tunes the best "
             f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
             "policy, at the same budget; TL-SWP's paired column compares it with scratch on the same episodes.",
             markdown_table(TABLE_HEAD, table_rows(spec, results, transfer=True)),

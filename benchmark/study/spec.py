@@ -20,7 +20,8 @@ from benchmark.presets import get_preset
 from curricula import CURRICULA, curriculum_names
 
 DEFAULT_CURRICULA = ("pointnav", "wp4", "swp10", "fwp")
-TRANSFER_SCENE, TRANSFER_CURRICULUM = "pleasant-0", "swp10"  # the paper's TL-SWP: Quantico -> Pleasant
+TRANSFER_CURRICULUM = "swp10"  # the paper's TL-SWP: Quantico -> Pleasant, on the benchmark's ``transfer_to``
+DEFAULT_SCENE = "quantico-0"
 DEFAULT_SEEDS = 3
 BASELINE_CURRICULUM = "pointnav"  # every other curriculum is compared with it, episode by episode
 
@@ -84,7 +85,7 @@ class StudySpec:
     preset: str
     budget: int
     task: str = "pointnav"
-    scene: str = "quantico-0"
+    scene: str = DEFAULT_SCENE
     transfer: bool = False
     inputs: str = DEFAULT_PROFILE  # the agent input profile of every run (agents.policy.inputs)
 
@@ -106,17 +107,17 @@ class StudySpec:
         at the same budget, first seed; both tested on the transfer benchmark. Run after the grid."""
         if not self.transfer:
             return []
-        seed = self.seeds[0]
+        seed, there = self.seeds[0], transfer_scene(self.task, self.scene)
         return [
             Cell(
                 f"tl-{TRANSFER_CURRICULUM}",
                 "pointnav_tl",
                 TRANSFER_CURRICULUM,
-                TRANSFER_SCENE,
+                there,
                 seed,
                 init_from=TRANSFER_CURRICULUM,
             ),
-            Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, TRANSFER_SCENE, seed),
+            Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed),
         ]
 
     def to_dict(self) -> dict[str, Any]:
@@ -126,6 +127,31 @@ class StudySpec:
     def from_dict(cls, d: dict[str, Any]) -> StudySpec:
         known = {f.name for f in fields(cls)}
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known})
+
+
+def study_benchmark(task: str, scene: str) -> str:
+    """The built-in benchmark a study's grid on ``scene`` is tested on (StudyError for a scene without one)."""
+    from benchmark.record import benchmark_for
+    from leaderboard.benchmarks import builtin_benchmarks
+
+    name = benchmark_for(task, scene)
+    if name is None:
+        scenes = sorted({b.scene for b in builtin_benchmarks() if b.transfer_to})
+        raise StudyError(f"--scene {scene!r} has no built-in benchmark to test on; study scenes: {', '.join(scenes)}")
+    return name
+
+
+def transfer_scene(task: str, scene: str) -> str:
+    """The other home of ``scene``'s benchmark (its ``transfer_to``): where TL-SWP and its scratch row train."""
+    from leaderboard.benchmarks import builtin_benchmarks, get_benchmark
+
+    bench = get_benchmark(study_benchmark(task, scene))
+    if not bench.transfer_to:
+        homes = sorted(b.scene for b in builtin_benchmarks() if b.transfer_to)
+        raise StudyError(
+            f"--transfer: benchmark {bench.name!r} names no transfer home; scenes with one: {', '.join(homes)}"
+        )
+    return get_benchmark(bench.transfer_to).scene
 
 
 def study_dir(root: Path, name: str) -> Path:
@@ -141,6 +167,7 @@ def resolve_spec(
     budget: int | None = None,
     transfer: bool | None = None,
     inputs: str | None = None,
+    scene: str | None = None,
 ) -> StudySpec:
     """The study's settings: those given, the rest from its ``study.json`` (or the defaults for a new study).
 
@@ -162,6 +189,9 @@ def resolve_spec(
         given["transfer"] = True
     if inputs is not None:
         given["inputs"] = get_input_profile(inputs).name
+    if scene is not None:
+        study_benchmark("pointnav", scene)
+        given["scene"] = scene
     if saved is None:
         p = given.get("preset", "cpu")
         spec = StudySpec(
@@ -170,6 +200,7 @@ def resolve_spec(
             given.get("seeds", tuple(range(DEFAULT_SEEDS))),
             p,
             given.get("budget", get_preset(p).budget),
+            scene=given.get("scene", DEFAULT_SCENE),
             transfer=bool(transfer),
             inputs=given.get("inputs", DEFAULT_PROFILE),
         )
@@ -177,11 +208,13 @@ def resolve_spec(
             raise StudyError(
                 f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run: add {TRANSFER_CURRICULUM} to --curricula"
             )
+        spec.transfer_cells()  # a transfer home is named now, before anything runs
         return spec
     if given.get("transfer") and not saved.transfer:  # adds two runs after the grid; changes none of it
         if TRANSFER_CURRICULUM not in saved.curricula:
             raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run, and study {name!r} has none")
         saved = replace(saved, transfer=True)
+        saved.transfer_cells()
     if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
         given["budget"] = get_preset(given["preset"]).budget
     for key, value in given.items():
