@@ -72,3 +72,13 @@ def existing_file(path: str | os.PathLike, what: str = "file") -> Path:
     if not p.is_file():
         raise AstarNavError(f"{what} is not a regular file: {p}")
     return p.resolve()
+
+
+def existing_dir(path: str | os.PathLike, what: str = "folder") -> Path:
+    """A user-given path that must be an existing folder."""
+    p = Path(path).expanduser()
+    if not p.exists():
+        raise AstarNavError(f"{what} not found: {p}")
+    if not p.is_dir():
+        raise AstarNavError(f"{what} is not a folder: {p}")
+    return p.resolve()

@@ -218,6 +218,19 @@ def collect(root: Path, runs: Sequence[str] | None = None, here: Machine | None 
     return sections
 
 
+def collect_all(roots: Sequence[Path], runs: Sequence[str] | None = None) -> list[Section]:
+    """``collect`` over several data roots, in order; a root with nothing to report is skipped unless all are."""
+    here, sections, empty = this_machine(), [], []
+    for root in roots:
+        try:
+            sections += collect(root, runs, here)
+        except ReportError as exc:
+            empty.append(str(exc))
+    if not sections:
+        raise ReportError("; ".join(empty))
+    return sections
+
+
 def render(sections: Sequence[Section], figure_names: dict[Path, str]) -> str:
     """The Markdown document; ``figure_names`` maps each figure's source to its path beside the document."""
     parts = [GENERATED, "# Results", "Made by `benchmark report` from the runs' own files and the leaderboard store."]
@@ -246,6 +259,8 @@ def write_report(sections: Sequence[Section], out: Path) -> Path:
     check_replaceable(out)
     figures = [src for s in sections for _, src in s.figures]
     names = {src: f"{FIGURES}/{src.parent.name}-{src.name}" for src in figures}
+    if len(set(names.values())) < len(names):  # the same run or study name under two data roots
+        names = {src: f"{FIGURES}/{i:02d}-{src.parent.name}-{src.name}" for i, src in enumerate(figures)}
     if figures:
         with atomic_dir(out.parent / FIGURES, "report-figures", overwrite=True) as tmp:
             for src in figures:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +122,20 @@ def test_report_names_commands_machine_and_numbers_and_no_path(root, tmp_path, c
     ]
     assert all((out.parent / f).is_file() for f in figures)
     assert cli_main(["report", "--data-root", str(root), "--out", str(out)]) == 0  # its own file: replaced
+
+
+def test_more_data_roots_add_their_sections_and_keep_every_figure(root, tmp_path, capsys):
+    other = tmp_path / "other-root"
+    shutil.copytree(root, other)  # the same run and study names under a second data root
+    out = tmp_path / "both" / "results.md"
+    argv = ["report", "--data-root", str(root), "--also", str(other), str(tmp_path / "nothing"), "--out", str(out)]
+    assert cli_main(argv) == 2  # a data root that is not there is named, nothing written
+    assert "--also data root not found" in capsys.readouterr().err and not out.exists()
+    assert cli_main(argv[:5] + argv[6:]) == 0
+    text = out.read_text()
+    assert text.count("| 0.874 | 0.932 | 0.867 |") == 2
+    figures = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+    assert len(figures) == 6 and len(set(figures)) == 6 and all((out.parent / f).is_file() for f in figures)
 
 
 def test_a_file_it_did_not_write_and_an_empty_root_are_refused(root, tmp_path, capsys):
