@@ -100,12 +100,24 @@ def box_uv(mesh: trimesh.Trimesh, tile: float) -> np.ndarray:
     return uv
 
 
+def boxes_mesh(lo: np.ndarray, hi: np.ndarray) -> trimesh.Trimesh:
+    """One unmerged mesh of ``N`` axis-aligned boxes from corners ``lo`` (N, 3) to ``hi`` (N, 3)."""
+    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
+    unit = trimesh.creation.box()  # unit cube centred on the origin, outward winding
+    vertices = (unit.vertices[None] * (hi - lo)[:, None] + ((lo + hi) / 2)[:, None]).reshape(-1, 3)
+    faces = (unit.faces[None] + 8 * np.arange(len(lo))[:, None, None]).reshape(-1, 3)
+    corners = vertices[faces.ravel()]
+    return trimesh.Trimesh(corners, np.arange(len(corners)).reshape(-1, 3), process=False)
+
+
+def textured_boxes(lo, hi, mat, tile: float = 1.0) -> trimesh.Trimesh:
+    """Axis-aligned boxes (``lo``, ``hi``: (N, 3) corners) in one mesh whose faces carry ``mat``'s texture every
+    ``tile`` m."""
+    out = boxes_mesh(lo, hi)
+    out.visual = trimesh.visual.TextureVisuals(uv=box_uv(out, tile), material=mat)
+    return out
+
+
 def textured_box(lo, hi, mat, tile: float = 1.0) -> trimesh.Trimesh:
     """An axis-aligned box from ``lo`` to ``hi`` whose faces carry ``mat``'s texture every ``tile`` m."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    m = trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
-    uv = box_uv(m, tile)
-    corners = m.vertices[m.faces.ravel()]
-    out = trimesh.Trimesh(corners, np.arange(len(corners)).reshape(-1, 3), process=False)
-    out.visual = trimesh.visual.TextureVisuals(uv=uv, material=mat)
-    return out
+    return textured_boxes(lo, hi, mat, tile)

@@ -50,6 +50,11 @@ def rebuild_command(name: str, meta: dict[str, Any]) -> str:
         return f"benchmark scenes scan {src['twin_of']} --out-name {name}"
     if kind == "scan":
         return f"benchmark scenes fuse {src.get('path')} --name {name}"
+    if kind in ("ros-map", "gazebo-world"):  # their import takes no --up/--scale; a world names its model folders
+        folders = sorted({str(Path(f).parent) for f in src.get("models", {}).values() if Path(f).is_absolute()})
+        return " ".join(
+            [f"benchmark scenes import {src.get('path')} --name {name}", *(f"--models {d}" for d in folders)]
+        )
     if src.get("path"):
         up, scale = meta.get("up", "z"), meta.get("scale", 1.0)
         return f"benchmark scenes import {src['path']} --name {name} --up {up} --scale {scale}"

@@ -11,8 +11,9 @@ from astarnav_core.paths import existing_file, writable_data_root
 from benchmark.commands.options import action_parser
 from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.protection import check_scene_replaceable
-from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir, sha256_file
+from scene_import import SceneBundle, list_scene_names, scenes_dir, sha256_file
 from scene_import.families import build_family_scene, scene_family_names
+from scene_import.importers import ImportOptions, import_scene
 from scene_import.texture import TEXTURE_SIZE
 
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
@@ -35,16 +36,27 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     b.add_argument("--overwrite", action="store_true", help="replace an existing bundle of that name")
     b.set_defaults(func=cmd_build)
 
-    i = verbs.add_parser("import", parents=[late], help="import a .glb/.gltf/.obj/.ply mesh")
-    i.add_argument("mesh")
+    i = verbs.add_parser(
+        "import",
+        parents=[late],
+        help="import a mesh (.glb/.gltf/.obj/.ply), a ROS map (.yaml) or a Gazebo world (.sdf/.world)",
+    )
+    i.add_argument("mesh", metavar="FILE", help="mesh file, map_server YAML or SDF world (chosen by suffix)")
     i.add_argument("--name", required=True)
-    i.add_argument("--up", default="z", choices=["y", "z"], help="the mesh's up axis (habitat/glTF: y)")
-    i.add_argument("--scale", type=float, default=1.0, help="factor to meters")
+    i.add_argument("--up", default=None, choices=["y", "z"], help="a mesh's up axis (default z; habitat/glTF: y)")
+    i.add_argument("--scale", type=float, default=None, help="a mesh's factor to meters (default 1)")
     i.add_argument("--overwrite", action="store_true")
     i.add_argument(
         "--allow-missing-textures",
         action="store_true",
         help="import a .gltf whose texture files are missing, untextured (default: refused)",
+    )
+    i.add_argument(
+        "--models",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a world's model folders for model://NAME (repeatable; then $GAZEBO_MODEL_PATH)",
     )
     i.set_defaults(func=cmd_import)
 
@@ -120,18 +132,15 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
+    opts = ImportOptions(args.up, args.scale, args.models, args.allow_missing_textures)
     if args.overwrite:
-        source = {"sha256": sha256_file(existing_file(args.mesh, "mesh file")), "up": args.up, "scale": args.scale}
+        source = {
+            "sha256": sha256_file(existing_file(args.mesh, "file to import")),
+            "up": args.up or "z",
+            "scale": 1.0 if args.scale is None else args.scale,
+        }
         guard_overwrite(args, args.name, source)
-    bundle = import_mesh(
-        args.mesh,
-        args.name,
-        args.up,
-        args.scale,
-        args.data_root,
-        args.overwrite,
-        allow_missing_textures=args.allow_missing_textures,
-    )
+    bundle = import_scene(args.mesh, args.name, opts, args.data_root, args.overwrite)
     missing = bundle.meta["source"].get("missing_textures")
     if missing:
         print(f"warning: imported without the missing texture file(s) {', '.join(missing)}", file=sys.stderr)
