@@ -12,7 +12,7 @@ from PIL import Image
 
 from astarnav_core.paths import scenes_dir
 from benchmark.cli import main as cli_main
-from scene_import import SceneBundle, SceneError
+from scene_import import SceneBundle
 from scene_import.ros_map import read_cells, read_map_yaml, rectangles
 from scene_import.sapien_scene import BundleViewer
 from tests.world_fixtures import (
