@@ -173,7 +173,7 @@ class WorldComposer:
         return mesh
 
     def mesh_geometry(self, doc: SdfDoc, shape: ET.Element, colour) -> trimesh.Scene:
-        """A ``<mesh>``'s file, scaled by ``<scale>`` (and its COLLADA unit), with its own textures."""
+        """A ``<mesh>``'s file, scaled by ``<scale>`` (and a COLLADA file's unit), with its own textures."""
         uri_el = shape.find("uri")
         if uri_el is None or not (uri_el.text or "").strip():
             raise doc.error(shape, "<mesh> without a <uri>")
@@ -190,10 +190,10 @@ class WorldComposer:
             raise doc.error(uri_el, f"cannot read mesh {path} ({type(exc).__name__}: {exc})") from exc
         if not scene.geometry:
             raise doc.error(uri_el, f"mesh {path} is empty")
-        scale = child_floats(doc, shape, "scale", 3, [1, 1, 1], "x y z") * collada_unit(scene)
+        scale = child_floats(doc, shape, "scale", 3, [1, 1, 1], "x y z") * collada_meter(path)
         for geom in scene.geometry.values():
             if not has_texture(geom):  # SAPIEN draws material colours, not vertex colours
-                rgba = colour or (np.asarray(geom.visual.main_color, float) / 255.0).tolist()
+                rgba = colour or plain_colour(geom)
                 geom.visual = trimesh.visual.TextureVisuals(
                     uv=np.zeros((len(geom.vertices), 2)), material=material(rgba)
                 )
@@ -222,14 +222,24 @@ def has_texture(geom) -> bool:
     return any(getattr(mat, a, None) is not None for a in ("image", "baseColorTexture"))
 
 
-def collada_unit(scene: trimesh.Scene) -> float:
-    """The meters per unit a COLLADA file declares (trimesh records ``"0.01 * meters"`` but does not scale)."""
-    units = str(scene.metadata.get("units", "meters"))
-    head = units.split("*")[0].strip()
-    try:
-        return float(head) if "*" in units else 1.0
-    except ValueError:
+def plain_colour(geom) -> list[float]:
+    """RGBA (0-1) of an untextured mesh: its material's colour, or its main vertex/face colour."""
+    visual = geom.visual
+    source = getattr(visual, "material", None) or visual
+    return (np.asarray(source.main_color, float)[:4] / 255.0).tolist()
+
+
+def collada_meter(path: Path) -> float:
+    """The meters per unit a COLLADA file's ``<asset><unit meter=...>`` declares (Gazebo scales by it; trimesh
+    does not)."""
+    if path.suffix.lower() != ".dae":
         return 1.0
+    unit = parse_sdf(path).root.find("asset/unit")
+    try:
+        meter = float(unit.get("meter", "1")) if unit is not None else 1.0
+    except ValueError:
+        meter = 1.0
+    return meter if np.isfinite(meter) and meter > 0 else 1.0
 
 
 def require_collada(doc: SdfDoc, el: ET.Element) -> None:

@@ -183,4 +183,4 @@ def test_a_map_bundle_trains_and_ranks(plan, tmp_path):
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["train"]["steps"] >= 512
     assert cli_main(["leaderboard", "add", "plan-v1", "--scene", "plan", "--episodes", "3", *data]) == 0
-    assert cli_main(["submit", str(run_dir), "--benchmark", "plan-v1", *data]) == 0
+    assert cli_main(["submit", str(run_dir), "--name", "plan-smoke", "--benchmark", "plan-v1", *data]) == 0

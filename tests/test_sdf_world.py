@@ -14,9 +14,10 @@ from benchmark.cli import main as cli_main
 from scene_import import SceneBundle
 from scene_import.sapien_scene import CAMERA_HEIGHT, BundleViewer
 from scene_import.sdf_world import FLOOR_MARGIN_M
-from tests.world_fixtures import CRATE_AT, CRATE_BOX, POST_AT, POST_RADIUS, SIGN_SIDE, write_world
+from tests.world_fixtures import CRATE_AT, CRATE_BOX, POST_AT, POST_RADIUS, SIGN_SIDE, STEP_SIDE, write_world
 
 SIGN_AT = (CRATE_AT[0], CRATE_AT[1] + 1.2)  # the crate is yawed 90 deg: its +x is the world's +y
+STEP_AT = (CRATE_AT[0], CRATE_AT[1] - 1.2)
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +32,9 @@ def lab(tmp_path_factory) -> tuple[Path, Path, SceneBundle]:
 
 
 def test_models_are_placed_by_their_composed_poses(lab):
-    """The included crate at its include pose (yawed), its OBJ at the link + visual pose and scaled by 0.3, the
-    nested post at group + post poses: each blocks the navmap where the poses put it, and nowhere else."""
+    """The included crate at its include pose (yawed), its OBJ at the link + visual pose and scaled by 0.3, its
+    COLLADA step in the file's centimetres, the nested post at group + post poses: each blocks the navmap where
+    the poses put it, and nowhere else."""
     folder, _, bundle = lab
     nav = bundle.navmap
     blocked = lambda xy: bool(nav.obstacles[tuple(nav.world_to_cell(np.array(xy)))])  # noqa: E731
@@ -40,6 +42,8 @@ def test_models_are_placed_by_their_composed_poses(lab):
     assert blocked((SIGN_AT[0], SIGN_AT[1] + SIGN_SIDE / 2 - 0.05))
     assert not blocked((SIGN_AT[0], SIGN_AT[1] + SIGN_SIDE / 2 + 0.1))  # unscaled, the 2 m cube would reach 2.2
     assert not blocked((CRATE_AT[0] + 1.2, CRATE_AT[1]))  # without the yaw the sign would stand here
+    assert blocked(STEP_AT) and blocked((STEP_AT[0], STEP_AT[1] - STEP_SIDE / 2 + 0.05))  # COLLADA, in cm
+    assert not blocked((STEP_AT[0], STEP_AT[1] - STEP_SIDE / 2 - 0.1))
     assert not blocked((0.0, 2.0)) and nav.is_free(np.array([0.0, 0.0]))  # the group's own origin holds nothing
 
     mesh = trimesh.load(bundle.mesh_path, force="scene")
@@ -47,7 +51,7 @@ def test_models_are_placed_by_their_composed_poses(lab):
     assert sign.visual.material.baseColorTexture is not None  # the OBJ's texture came along
     ground = mesh.geometry["ground_0"].bounds
     post_lo_x = POST_AT[0] - POST_RADIUS
-    assert ground[0][:2] == pytest.approx([post_lo_x - FLOOR_MARGIN_M, CRATE_AT[1] - CRATE_BOX / 2 - FLOOR_MARGIN_M])
+    assert ground[0][:2] == pytest.approx([post_lo_x - FLOOR_MARGIN_M, STEP_AT[1] - STEP_SIDE / 2 - FLOOR_MARGIN_M])
     assert bundle.meta["floor"].startswith("added at z = 0")
     assert bundle.meta["source"]["models"] == {
         "model://sun": "built in (a light)",
@@ -120,5 +124,5 @@ def test_a_ground_plane_is_cut_to_the_footprint(tmp_path):
     world.write_text(text)
     bundle = import_sdf_world(world, "g", [tmp_path / "models"], data_root=tmp_path / "data")
     lo, hi = np.array(bundle.meta["bounds"])
-    assert hi[0] - lo[0] < 5 and hi[1] - lo[1] < 6
+    assert hi[0] - lo[0] < 5 and hi[1] - lo[1] < 7
     assert bundle.meta["floor"].startswith("the world's ground plane")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import trimesh
 from PIL import Image
 
 MAP_RES = 0.05
@@ -62,6 +63,7 @@ CRATE_AT = (2.0, 0.0)
 CRATE_BOX = 0.8  # m, the crate's box visual, centred 0.4 m up
 SIGN_OFFSET = (0.0, -1.2)  # the textured OBJ cube, in the crate's frame (before its yaw: at +1.2 m in x)
 SIGN_SIDE = 0.6  # the OBJ is a 2 m cube scaled by 0.3
+STEP_SIDE = 0.4  # the COLLADA cube: 40 units of 1 cm, at -1.2 m in the crate's x
 POST_AT = (1.0, 2.0)
 POST_RADIUS = 0.2
 
@@ -78,6 +80,10 @@ MODEL_SDF = """<?xml version="1.0"?>
       <visual name="sign">
         <pose>1.2 0 -0.1 0 0 0</pose>
         <geometry><mesh><uri>model://crate/meshes/{mesh}</uri><scale>0.3 0.3 0.3</scale></mesh></geometry>
+      </visual>
+      <visual name="step">
+        <pose>-1.2 0 -0.2 0 0 0</pose>
+        <geometry><mesh><uri>model://crate/meshes/step.dae</uri></mesh></geometry>
       </visual>
     </link>
   </model>
@@ -129,10 +135,17 @@ def textured_cube_obj(folder: Path) -> None:
     (folder / "sign.obj").write_text("\n".join(lines) + "\n")
 
 
+def centimetre_cube_dae(path: Path, side_cm: float) -> None:
+    """A COLLADA cube ``side_cm`` units across whose ``<unit meter="0.01">`` makes them centimetres."""
+    text = trimesh.exchange.dae.export_collada(trimesh.creation.box(extents=[side_cm] * 3)).decode()
+    path.write_text(text.replace("<up_axis>", '<unit meter="0.01" name="centimeter"/><up_axis>', 1))
+
+
 def write_world(folder: Path, model: str = "crate", mesh: str = "sign.obj") -> Path:
     """``folder/models/crate`` (model.config, model.sdf, meshes/) and ``folder/lab.world``; returns the world."""
     crate = folder / "models" / "crate"
     textured_cube_obj(crate / "meshes")
+    centimetre_cube_dae(crate / "meshes" / "step.dae", STEP_SIDE * 100)
     (crate / "model.config").write_text(
         '<?xml version="1.0"?>\n<model><name>crate</name><sdf version="1.6">model.sdf</sdf></model>\n'
     )
