@@ -76,7 +76,9 @@ def floats(doc: SdfDoc, el: ET.Element, count: int | tuple[int, ...], what: str)
     return values
 
 
-def child_floats(doc: SdfDoc, el: ET.Element, tag: str, count: int, default: list[float], what: str) -> np.ndarray:
+def child_floats(
+    doc: SdfDoc, el: ET.Element, tag: str, count: int | tuple[int, ...], default: list[float], what: str
+) -> np.ndarray:
     """Numbers of child ``tag`` of ``el``, or ``default`` when it has none."""
     sub = el.find(tag)
     return np.array(default, dtype=np.float64) if sub is None else floats(doc, sub, count, what)

@@ -28,6 +28,7 @@ from .sdf_files import MAX_DEPTH, ModelPath, SdfDoc, child_floats, model_sdf_fil
 
 WORLD_FORMATS = (".sdf", ".world")
 FLOOR_MARGIN_M = 1.0
+DEFAULT_COLOUR = [0.7, 0.7, 0.7, 1.0]  # Gazebo's untextured grey
 BUILT_IN = {"sun": "a light", "ground_plane": "a plane"}  # Gazebo's own models, used when not on the path
 GAZEBO_COLOURS = {  # Gazebo/NAME material scripts, as their ambient/diffuse colours
     "White": [1.0, 1.0, 1.0],
@@ -69,6 +70,7 @@ class WorldComposer:
     def __init__(self, model_path: ModelPath) -> None:
         self.model_path = model_path
         self.parts = WorldParts()
+        self.meshes: dict[Path, trimesh.Scene] = {}  # each mesh file read once, however often it is placed
 
     def add_world(self, doc: SdfDoc) -> None:
         world = doc.root.find("world") if doc.root.tag == "sdf" else None
@@ -120,8 +122,7 @@ class WorldComposer:
             placed = relative_frame(doc, inc, frame, frame)
         else:
             placed = relative_frame(model_doc, model, frame, frame)
-        renamed = model.get("name", "model") if inc.find("name") is None else inc.find("name").text.strip()
-        model.set("name", renamed)
+        model.set("name", (inc.findtext("name") or "").strip() or model.get("name", "model"))
         self.add_model(model_doc, model, placed, prefix, depth + 1)
 
     def add_visual(self, doc: SdfDoc, visual: ET.Element, frame: np.ndarray, name: str) -> None:
@@ -129,6 +130,8 @@ class WorldComposer:
         if geom_el is None or len(geom_el) == 0:
             raise doc.error(visual, f"visual {name} has no <geometry>")
         shape = geom_el[0]
+        if shape.tag == "empty":
+            return
         colour = visual_colour(doc, visual.find("material"))
         if shape.tag == "plane":
             self.add_plane(doc, shape, frame, colour, name)
@@ -148,7 +151,9 @@ class WorldComposer:
             self.parts.grounds.append(Ground(float(world[:, 2].mean()), world[:, :2].min(0), world[:, :2].max(0)))
             return
         slab = trimesh.creation.box(extents=[*size, 0.01])
-        slab.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(slab.vertices), 2)), material=material(colour))
+        slab.visual = trimesh.visual.TextureVisuals(
+            uv=np.zeros((len(slab.vertices), 2)), material=material(colour or DEFAULT_COLOUR)
+        )
         self.parts.geometry.append((name, slab, frame @ align))
 
     def shape_geometry(self, doc: SdfDoc, shape: ET.Element, colour) -> trimesh.Trimesh | trimesh.Scene:
@@ -169,7 +174,9 @@ class WorldComposer:
             mesh.apply_scale(child_floats(doc, shape, "radii", 3, [1, 1, 1], "x y z"))
         else:
             raise doc.error(shape, f"<{shape.tag}> geometry is not supported (mesh, box, cylinder, sphere, plane are)")
-        mesh.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(mesh.vertices), 2)), material=material(colour))
+        mesh.visual = trimesh.visual.TextureVisuals(
+            uv=np.zeros((len(mesh.vertices), 2)), material=material(colour or DEFAULT_COLOUR)
+        )
         return mesh
 
     def mesh_geometry(self, doc: SdfDoc, shape: ET.Element, colour) -> trimesh.Scene:
@@ -184,10 +191,12 @@ class WorldComposer:
             raise doc.error(shape.find("submesh"), "<submesh> is not supported: export that part as its own mesh")
         if path.suffix.lower() == ".dae":
             require_collada(doc, uri_el)
-        try:
-            scene = trimesh.load(path, force="scene")
-        except Exception as exc:
-            raise doc.error(uri_el, f"cannot read mesh {path} ({type(exc).__name__}: {exc})") from exc
+        if path not in self.meshes:
+            try:
+                self.meshes[path] = trimesh.load(path, force="scene")
+            except Exception as exc:
+                raise doc.error(uri_el, f"cannot read mesh {path} ({type(exc).__name__}: {exc})") from exc
+        scene = self.meshes[path].copy()
         if not scene.geometry:
             raise doc.error(uri_el, f"mesh {path} is empty")
         scale = child_floats(doc, shape, "scale", 3, [1, 1, 1], "x y z") * collada_meter(path)
@@ -207,8 +216,8 @@ def visual_colour(doc: SdfDoc, mat: ET.Element | None) -> list[float] | None:
         return None
     for tag in ("diffuse", "ambient"):
         if mat.find(tag) is not None:
-            rgba = child_floats(doc, mat, tag, 4, [1, 1, 1, 1], "r g b a")
-            return np.clip(rgba, 0.0, 1.0).tolist()
+            rgba = child_floats(doc, mat, tag, (3, 4), [1, 1, 1, 1], "r g b [a]")
+            return [*np.clip(rgba, 0.0, 1.0).tolist(), 1.0][:4]
     script = mat.findtext("script/name", "").strip()
     if script.startswith("Gazebo/") and script[7:] in GAZEBO_COLOURS:
         return [*GAZEBO_COLOURS[script[7:]], 1.0]

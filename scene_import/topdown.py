@@ -77,8 +77,11 @@ def save_topdown(
     return out
 
 
-def save_views(bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0) -> Path:
-    """A strip of RGB (top) and depth (bottom) views from ``n`` spread-out free points of a bundle."""
+def save_views(
+    bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0, look_at: np.ndarray | None = None
+) -> Path:
+    """A strip of RGB (top) and depth (bottom) views from ``n`` spread-out free points of a bundle, each looking
+    along a random yaw or, given ``look_at`` (world xy), towards that point."""
     from .sapien_scene import MAX_DEPTH, BundleViewer
 
     nav = bundle.navmap
@@ -89,6 +92,8 @@ def save_views(bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0) ->
     for k, ij in enumerate(picks):
         xy = nav.cell_to_world(ij)
         yaw = float(rng.uniform(0, 2 * np.pi))
+        if look_at is not None:
+            yaw = float(np.arctan2(*(np.asarray(look_at) - xy)[::-1]))
         frame = viewer.view(xy, yaw)
         axes[0, k].imshow(frame.rgb)
         axes[0, k].set_title(f"({xy[0]:.1f}, {xy[1]:.1f}) {np.rad2deg(yaw):.0f} deg", fontsize=7)

@@ -112,17 +112,37 @@ def test_a_missing_model_or_mesh_is_named(tmp_path, capsys, monkeypatch):
     assert not scenes_dir(root).exists() or not any(scenes_dir(root).iterdir())
 
 
+BALL = """<model name="ball"><pose>0 -1 0.3 0 0 0</pose><link name="l"><visual name="v">
+  <geometry><sphere><radius>0.3</radius></sphere></geometry></visual></link></model>"""
+
+
 def test_a_ground_plane_is_cut_to_the_footprint(tmp_path):
     """Gazebo's ground_plane (built in when not on the path) is 100 m across: the floor keeps the models' footprint
-    plus the margin, at the plane's height."""
+    plus the margin, at the plane's height; a visual with no material is Gazebo's grey."""
+    from scene_import.sdf_world import DEFAULT_COLOUR, import_sdf_world
+
+    world = write_world(tmp_path)
+    sun = "<include><uri>model://sun</uri></include>"
+    world.write_text(world.read_text().replace(sun, f"<include><uri>model://ground_plane</uri></include>{BALL}"))
+    bundle = import_sdf_world(world, "g", [tmp_path / "models"], data_root=tmp_path / "data")
+    lo, hi = np.array(bundle.meta["bounds"])
+    assert hi[0] - lo[0] < 6 and hi[1] - lo[1] < 7
+    assert bundle.meta["floor"].startswith("the world's ground plane")
+    assert bundle.navmap.obstacles[tuple(bundle.navmap.world_to_cell(np.array([0.0, -1.0])))]
+    ball = trimesh.load(bundle.mesh_path, force="scene").geometry["ball::l::v"]
+    assert np.allclose(np.asarray(ball.visual.material.baseColorFactor[:3]) / 255, DEFAULT_COLOUR[:3], atol=0.01)
+
+
+def test_unsupported_geometry_is_named(tmp_path):
+    """A geometry the importer does not draw is refused by name and line, not skipped."""
+    from scene_import import SceneError
     from scene_import.sdf_world import import_sdf_world
 
     world = write_world(tmp_path)
-    text = world.read_text().replace(
-        "<include><uri>model://sun</uri></include>", "<include><uri>model://ground_plane</uri></include>"
+    world.write_text(
+        world.read_text().replace(
+            "<cylinder><radius>0.2</radius><length>2</length></cylinder>", "<heightmap><uri>h.png</uri></heightmap>"
+        )
     )
-    world.write_text(text)
-    bundle = import_sdf_world(world, "g", [tmp_path / "models"], data_root=tmp_path / "data")
-    lo, hi = np.array(bundle.meta["bounds"])
-    assert hi[0] - lo[0] < 5 and hi[1] - lo[1] < 7
-    assert bundle.meta["floor"].startswith("the world's ground plane")
+    with pytest.raises(SceneError, match=r"lab.world line 18: <heightmap> geometry is not supported"):
+        import_sdf_world(world, "h", [tmp_path / "models"], data_root=tmp_path / "data")
