@@ -14,20 +14,32 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere: the fixtures live in tests/
 
+from astarnav_core.atomic import atomic_file  # noqa: E402
 from benchmark.cli import main as cli_main  # noqa: E402
 from scene_import import SceneBundle  # noqa: E402
 from scene_import.topdown import save_topdown, save_views  # noqa: E402
 from tests.world_fixtures import CRATE_AT, DOOR_AB, cell_box_m, write_floor_plan, write_world  # noqa: E402
 
 
+def small_png(path: Path) -> Path:
+    """Rewrite a PNG with a 256-colour palette (a third of the size, the same picture to the eye)."""
+    with Image.open(path) as img:
+        small = img.convert("RGB").quantize(256)
+    with atomic_file(path) as fh:
+        small.save(fh, format="PNG", optimize=True)
+    return path
+
+
 def picture_pair(bundle: SceneBundle, out: Path, stem: str, size: int, look_at: np.ndarray | None) -> None:
     """The top-down map (as ``scenes show`` draws it) and four RGB-D views of one bundle."""
     title = f"{bundle.name}: {bundle.meta['navigable_area_m2']:.1f} m^2 navigable"
-    print(f"wrote {save_topdown(bundle.navmap, out / f'{stem}-top.png', title)}")
-    print(f"wrote {save_views(bundle, out / f'{stem}-views.png', n=4, size=size, look_at=look_at)}")
+    print(f"wrote {small_png(save_topdown(bundle.navmap, out / f'{stem}-top.png', title))}")
+    views = save_views(bundle, out / f"{stem}-views.png", n=4, size=size, look_at=look_at)
+    print(f"wrote {small_png(views)}")
 
 
 def main() -> None:

@@ -184,3 +184,8 @@ def test_a_map_bundle_trains_and_ranks(plan, tmp_path):
     assert metrics["train"]["steps"] >= 512
     assert cli_main(["leaderboard", "add", "plan-v1", "--scene", "plan", "--episodes", "3", *data]) == 0
     assert cli_main(["submit", str(run_dir), "--name", "plan-smoke", "--benchmark", "plan-v1", *data]) == 0
+    from leaderboard import Store, leaderboard
+
+    with Store.open(root) as store:
+        entries = leaderboard(store, "plan-v1")
+    assert "plan-smoke" in {e.name for e in entries}

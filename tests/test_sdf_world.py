@@ -14,7 +14,7 @@ from benchmark.cli import main as cli_main
 from scene_import import SceneBundle
 from scene_import.sapien_scene import CAMERA_HEIGHT, BundleViewer
 from scene_import.sdf_world import FLOOR_MARGIN_M
-from tests.world_fixtures import CRATE_AT, CRATE_BOX, POST_AT, POST_RADIUS, SIGN_SIDE, STEP_SIDE, write_world
+from tests.world_fixtures import CRATE_AT, CRATE_BOX, POST_AT, POST_RADIUS, SIGN_SIDE, STEP_RGB, STEP_SIDE, write_world
 
 SIGN_AT = (CRATE_AT[0], CRATE_AT[1] + 1.2)  # the crate is yawed 90 deg: its +x is the world's +y
 STEP_AT = (CRATE_AT[0], CRATE_AT[1] - 1.2)
@@ -49,6 +49,8 @@ def test_models_are_placed_by_their_composed_poses(lab):
     mesh = trimesh.load(bundle.mesh_path, force="scene")
     sign = next(g for name, g in mesh.geometry.items() if "sign" in name)
     assert sign.visual.material.baseColorTexture is not None  # the OBJ's texture came along
+    step = next(g for name, g in mesh.geometry.items() if "step" in name)
+    assert tuple(step.visual.material.baseColorFactor) == STEP_RGB  # the COLLADA file's own colour
     ground = mesh.geometry["ground_0"].bounds
     post_lo_x = POST_AT[0] - POST_RADIUS
     assert ground[0][:2] == pytest.approx([post_lo_x - FLOOR_MARGIN_M, STEP_AT[1] - STEP_SIDE / 2 - FLOOR_MARGIN_M])

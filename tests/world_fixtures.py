@@ -64,6 +64,7 @@ CRATE_BOX = 0.8  # m, the crate's box visual, centred 0.4 m up
 SIGN_OFFSET = (0.0, -1.2)  # the textured OBJ cube, in the crate's frame (before its yaw: at +1.2 m in x)
 SIGN_SIDE = 0.6  # the OBJ is a 2 m cube scaled by 0.3
 STEP_SIDE = 0.4  # the COLLADA cube: 40 units of 1 cm, at -1.2 m in the crate's x
+STEP_RGB = (230, 140, 40, 255)
 POST_AT = (1.0, 2.0)
 POST_RADIUS = 0.2
 
@@ -136,8 +137,10 @@ def textured_cube_obj(folder: Path) -> None:
 
 
 def centimetre_cube_dae(path: Path, side_cm: float) -> None:
-    """A COLLADA cube ``side_cm`` units across whose ``<unit meter="0.01">`` makes them centimetres."""
-    text = trimesh.exchange.dae.export_collada(trimesh.creation.box(extents=[side_cm] * 3)).decode()
+    """An orange COLLADA cube ``side_cm`` units across whose ``<unit meter="0.01">`` makes them centimetres."""
+    cube = trimesh.creation.box(extents=[side_cm] * 3)
+    cube.visual.face_colors = STEP_RGB  # written as the COLLADA material's diffuse colour
+    text = trimesh.exchange.dae.export_collada(cube).decode()
     path.write_text(text.replace("<up_axis>", '<unit meter="0.01" name="centimeter"/><up_axis>', 1))
 
 
