@@ -127,8 +127,12 @@ def read_cells(spec: MapSpec) -> MapCells:
             if img.width * img.height > MAX_PIXELS:
                 raise SceneError(f"{spec.image}: {img.width} x {img.height} pixels is over {MAX_PIXELS} (crop it)")
             has_alpha = "A" in img.getbands() or "transparency" in img.info
-            pixels = np.asarray(img.convert("RGBA" if has_alpha else "RGB"), dtype=np.float64)
-    except (OSError, ValueError) as exc:
+            if img.mode.startswith("I"):  # 16-bit grey: to map_server's 0..255
+                grey = np.asarray(img, dtype=np.float64) / 257.0
+                pixels = np.repeat(grey[..., None], 3, axis=-1)
+            else:
+                pixels = np.asarray(img.convert("RGBA" if has_alpha else "RGB"), dtype=np.float64)
+    except (OSError, ValueError, Image.DecompressionBombError) as exc:
         raise SceneError(f"{spec.image}: cannot read the map image ({type(exc).__name__}: {exc})") from exc
     shade = pixels[..., :3].mean(axis=-1)  # 0..255, the channels' mean
     if spec.mode == "raw":  # the pixel is the occupancy in percent; anything above 100 is unknown
