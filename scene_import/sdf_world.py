@@ -256,7 +256,7 @@ def require_collada(doc: SdfDoc, el: ET.Element) -> None:
         import collada  # noqa: F401
     except ImportError as exc:
         raise doc.error(
-            el, "reading COLLADA (.dae) meshes needs the Python package pycollada: pip install pycollada"
+            el, "reading COLLADA (.dae) meshes needs pycollada: pip install 'astar-nav-bench[scans]'"
         ) from exc
 
 
