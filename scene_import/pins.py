@@ -52,8 +52,18 @@ def rebuild_command(name: str, meta: dict[str, Any]) -> str:
         return f"benchmark scenes fuse {src.get('path')} --name {name}"
     if src.get("path"):
         up, scale = meta.get("up", "z"), meta.get("scale", 1.0)
-        return f"benchmark scenes import {src['path']} --name {name} --up {up} --scale {scale}"
+        return f"benchmark scenes import {src['path']} --name {name} --up {up} --scale {scale}{texture_flags(src)}"
     return f"the command that made scene {name!r} (source: {src or 'unknown'})"
+
+
+def texture_flags(source: dict[str, Any]) -> str:
+    """The ``scenes import`` flags that bake an imported mesh's vertex colours as its ``source`` records."""
+    from .texture import TEXTURE_SIZE
+
+    size = source.get("texture_size", TEXTURE_SIZE)
+    colours = (source.get("texture") or {}).get("colours", "lit")
+    flags = f" --texture-size {size}" if size != TEXTURE_SIZE else ""
+    return flags + (f" --colours {colours}" if colours != "lit" else "")
 
 
 def write_pins(folder: Path, files: tuple[str, ...]) -> None:

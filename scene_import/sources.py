@@ -1,4 +1,5 @@
-"""Bundle sources: procedural homes and mesh files (.glb, .gltf, .obj, .ply) with --up and --scale."""
+"""Bundle sources: procedural homes and mesh files (.glb, .gltf, .obj, .ply) with --up and --scale; a mesh's
+vertex colours are baked into a texture (``scene_import.texture``), which SAPIEN renders."""
 
 from __future__ import annotations
 
@@ -9,14 +10,17 @@ from urllib.parse import unquote
 import numpy as np
 import trimesh
 
-from astarnav_core.paths import existing_file
+from astarnav_core.paths import existing_file, scenes_dir
 
 from .bundle import SceneBundle, sha256_file, write_bundle
 from .errors import SceneError
 from .navmap import NavMapConfig
+from .pins import read_meta
 from .procedural import build_home
+from .texture import TEXTURE_SIZE, bake_scene_colours, has_vertex_colours, scene_meshes
 
 MESH_FORMATS = (".glb", ".gltf", ".obj", ".ply")
+GLTF_FORMATS = (".glb", ".gltf")
 Y_UP_TO_Z_UP = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
 
 
@@ -92,12 +96,18 @@ def import_mesh(
     config: NavMapConfig = NavMapConfig(),
     source_kind: str = "mesh",
     allow_missing_textures: bool = False,
+    texture_size: int = TEXTURE_SIZE,
+    colours: str = "lit",
 ) -> SceneBundle:
     """Import a mesh file as a bundle; the source file's sha256, up axis and scale are recorded.
 
+    Vertex colours (a PLY's, glTF ``COLOR_0``) are baked into a ``texture_size`` texture (0: not baked; they
+    render grey), ``colours`` says how (``texture.bake_scene_colours``); ``source.texture`` says what was done.
     A ``.gltf`` whose texture files are missing is refused (its views would lose their colours), unless
     ``allow_missing_textures``: then it imports untextured and ``source.missing_textures`` names the files.
     """
+    if isinstance(texture_size, bool) or not isinstance(texture_size, int) or texture_size < 0:
+        raise SceneError(f"--texture-size {texture_size!r}: a whole number of texels per side, >= 0 (0: no bake)")
     p = existing_file(path, "mesh file")
     missing = missing_textures(p)
     if missing and not allow_missing_textures:
@@ -105,8 +115,10 @@ def import_mesh(
             f"{p}: texture file(s) {', '.join(missing)} not found beside it in {p.parent}: copy them there, or "
             "pass --allow-missing-textures to import the mesh without them"
         )
-    scene = to_z_up(load_mesh_file(p), up, scale)
-    source = {"kind": source_kind, "path": str(p), "sha256": sha256_file(p)}
+    linear = p.suffix.lower() in GLTF_FORMATS  # glTF's COLOR_0 is linear; PLY and OBJ colours are sRGB
+    scene, texture = bake_scene_colours(to_z_up(load_mesh_file(p), up, scale), texture_size, colours, linear)
+    source = {"kind": source_kind, "path": str(p), "sha256": sha256_file(p), "texture_size": texture_size}
+    source["texture"] = texture
     if missing:
         source["missing_textures"] = missing
     try:
@@ -121,3 +133,15 @@ def import_mesh(
         )
     except SceneError as exc:
         raise SceneError(f"{p}: {exc}") from exc
+
+
+def reimport_source(
+    path: str | Path, name: str, up: str, scale: float, texture_size: int, data_root: str | Path | None = None
+) -> dict | None:
+    """What importing ``path`` again as ``name`` would record (the overwrite guard's ``source``), or None when
+    it cannot give the same mesh bytes: a texture is baked now or was then (UVAtlas is randomised)."""
+    texture = read_meta(scenes_dir(data_root) / name).get("source", {}).get("texture") or {}
+    p = existing_file(path, "mesh file")
+    if texture.get("baked") or (texture_size > 0 and any(map(has_vertex_colours, scene_meshes(load_mesh_file(p))))):
+        return None
+    return {"sha256": sha256_file(p), "up": up, "scale": scale}

@@ -7,15 +7,24 @@ import sys
 from pathlib import Path
 
 from astarnav_core.errors import AstarNavError
-from astarnav_core.paths import existing_file, writable_data_root
+from astarnav_core.paths import writable_data_root
 from benchmark.commands.options import action_parser
 from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.protection import check_scene_replaceable
-from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir, sha256_file
+from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir
 from scene_import.families import build_family_scene, scene_family_names
-from scene_import.texture import TEXTURE_SIZE
+from scene_import.sources import reimport_source
+from scene_import.texture import COLOURS, TEXTURE_SIZE
 
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
+IMPORT_TEXTURE_HELP = (
+    f"texels per side of the texture a mesh's vertex colours are baked into (default {TEXTURE_SIZE}; 0: none, "
+    "they render grey); UV textures are kept"
+)
+COLOURS_HELP = (
+    "a mesh's vertex colours are lit (photographs: a scan, a phone app, Replica; the renderer's lighting is undone as "
+    "fuse does; default) or base (albedo colours, baked as they are)"
+)
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -46,6 +55,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         action="store_true",
         help="import a .gltf whose texture files are missing, untextured (default: refused)",
     )
+    i.add_argument("--texture-size", type=int, default=None, metavar="PX", help=IMPORT_TEXTURE_HELP)
+    i.add_argument("--colours", default=None, choices=COLOURS, help=COLOURS_HELP)
     i.set_defaults(func=cmd_import)
 
     s = verbs.add_parser("scan", parents=[late], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
@@ -120,8 +131,9 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
+    texture_size = TEXTURE_SIZE if args.texture_size is None else args.texture_size
     if args.overwrite:
-        source = {"sha256": sha256_file(existing_file(args.mesh, "mesh file")), "up": args.up, "scale": args.scale}
+        source = reimport_source(args.mesh, args.name, args.up, args.scale, texture_size, args.data_root)
         guard_overwrite(args, args.name, source)
     bundle = import_mesh(
         args.mesh,
@@ -131,11 +143,14 @@ def cmd_import(args: argparse.Namespace) -> int:
         args.data_root,
         args.overwrite,
         allow_missing_textures=args.allow_missing_textures,
+        texture_size=texture_size,
+        colours=args.colours or "lit",
     )
     missing = bundle.meta["source"].get("missing_textures")
     if missing:
         print(f"warning: imported without the missing texture file(s) {', '.join(missing)}", file=sys.stderr)
     print(describe(bundle))
+    print(f"colour: {bundle.meta['source']['texture']['message']}")
     return 0
 
 
