@@ -6,10 +6,13 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from benchmark.run_config import RunConfig
 from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import builtin_benchmarks, get_benchmark
+from leaderboard.protection import all_benchmarks
 from leaderboard.submission import load_submission
 
 TRAJECTORIES = 24  # test trajectories kept for the run's plot
@@ -23,24 +26,47 @@ def code_version() -> str:
         return "astar-nav-bench (source tree)"
 
 
-def benchmark_for(task: str, scene: str, env_id: str = "PointNav-v1") -> str | None:
-    """The leaderboard benchmark a run of ``task`` on ``scene`` with ``env_id`` counts for: the task's own, else the
-    built-in one on that scene (SWP-10 trained from scratch on pleasant-0 is tested where TL-SWP is); None for
-    custom scenes and env ids."""
+def benchmarks_for(task: str, scene: str, env_id: str = "PointNav-v1", root: str | Path | None = None) -> list[str]:
+    """Every leaderboard benchmark a run of ``task`` on ``scene`` with ``env_id`` may count for, the one it counts
+    for first: the task's own, then the built-in ones on that scene in registry order (SWP-10 trained from scratch
+    on pleasant-0 is tested where TL-SWP is), then those added on that scene of data root ``root`` (``benchmark
+    leaderboard add``) by name; ``root`` None: the built-in ones only."""
     names = [TASK_BENCHMARKS[task]] if task in TASK_BENCHMARKS else []
-    for bench in [*map(get_benchmark, names), *builtin_benchmarks()]:
-        if bench.scene == scene and bench.env_id == env_id:
-            return bench.name
-    return None
+    everything = all_benchmarks(root) if root is not None else builtin_benchmarks()
+    found = []
+    for bench in [*map(get_benchmark, names), *everything]:
+        if bench.scene == scene and bench.env_id == env_id and bench.name not in found:
+            found.append(bench.name)
+    return found
+
+
+def benchmark_for(task: str, scene: str, env_id: str = "PointNav-v1", root: str | Path | None = None) -> str | None:
+    """The benchmark a run counts for (the first of ``benchmarks_for``); None where there is none."""
+    found = benchmarks_for(task, scene, env_id, root)
+    return found[0] if found else None
+
+
+def benchmark_choice_line(task: str, scene: str, env_id: str, root: Path) -> str | None:
+    """What a run on ``scene`` counts for, said when it has a choice (None: one benchmark or none)."""
+    found = benchmarks_for(task, scene, env_id, root)
+    if len(found) < 2:
+        return None
+    return (
+        f"benchmark: this run counts for {found[0]} (scene {scene} also has {', '.join(found[1:])}: the task's own "
+        "first, then the built-in ones, then those added, by name)"
+    )
 
 
 def test_episodes_path(task: str, scene: str, root: Path, env_id: str = "PointNav-v1") -> Path | None:
     """The benchmark's held-out episode file (created and recorded on first use), or None."""
     from leaderboard import prepare_benchmark
 
-    name = benchmark_for(task, scene, env_id)
+    name = benchmark_for(task, scene, env_id, root)
     if name is None:
         return None
+    line = benchmark_choice_line(task, scene, env_id, root)
+    if line:
+        tqdm.write(line)
     with Store.open(root) as store:
         return prepare_benchmark(name, store, root).episodes_path
 
@@ -72,7 +98,7 @@ def write_manifest(
 
 def record_run(run_dir: Path, cfg: RunConfig, root: Path, episodes: int) -> dict[str, Any] | None:
     """Submit the run and the random / A* oracle baselines on the same ``episodes`` held-out episodes."""
-    bench = benchmark_for(cfg.task, cfg.scene, cfg.env_id)
+    bench = benchmark_for(cfg.task, cfg.scene, cfg.env_id, root)
     if bench is None:
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)

@@ -50,7 +50,7 @@ def work_for(cfg: RunConfig, bundle: SceneBundle, root: Path, test_path: Path, r
     available = len(load_episodes(test_path, bundle))
     episodes = min(preset.test_episodes, available)
     evaluations = 1
-    if benchmark_for(cfg.task, cfg.scene, cfg.env_id) is not None:
+    if benchmark_for(cfg.task, cfg.scene, cfg.env_id, root) is not None:
         suffix = "" if episodes == available else f"-{episodes}ep"
         evaluations += sum(not (root / "baselines" / f"{kind}{suffix}").is_dir() for kind in BASELINES)
     return Work(
