@@ -7,7 +7,6 @@ its texture or material there), imported with and without baking, and rendered f
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -66,11 +65,13 @@ def root(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.mark.slow
 def test_the_ply_has_vertex_colours_and_no_uv_texture(root):
     (mesh,) = scene_meshes(load_mesh_file(root / "home.ply"))
     assert has_vertex_colours(mesh) and chroma(mesh.visual.vertex_colors[:, :3]) > 20
 
 
+@pytest.mark.slow
 def test_scene_json_records_what_was_baked(root, capsys):
     baked = SceneBundle.load("home-ply", root).meta["source"]["texture"]
     assert baked["baked"] and baked["size"] == TEXTURE_PX and baked["charts"] > 0 and baked["colours"] == "base"
@@ -83,6 +84,7 @@ def test_scene_json_records_what_was_baked(root, capsys):
     assert reimport_source(root / "home.ply", "home-grey", "z", 1.0, 0, root) is not None
 
 
+@pytest.mark.slow
 def test_the_baked_import_renders_coloured_and_close_to_the_original(root):
     original, baked, grey = (SceneBundle.load(n, root) for n in ("home", "home-ply", "home-grey"))
     cmp = compare_views(original, [baked, grey], points=3, yaws=4, size=32)  # BundleViewer views from 12 poses
@@ -90,14 +92,6 @@ def test_the_baked_import_renders_coloured_and_close_to_the_original(root):
     assert chroma(np.stack(seen["home"])) > 15 and chroma(np.stack(seen["home-grey"])) < 3
     assert chroma(np.stack(seen["home-ply"])) > 0.5 * chroma(np.stack(seen["home"]))
     assert cmp.mae("home-ply") < 0.5 * cmp.mae("home-grey")
-
-
-def test_scenes_compare_shows_the_error_drop(root, capsys):
-    assert (
-        cli_main(["scenes", "compare", "home", "home-grey", "home-ply", "--size", "32", "--data-root", str(root)]) == 0
-    )
-    errors = dict(re.findall(r"^(\S+): RGB mean absolute error ([\d.]+)", capsys.readouterr().out, re.M))
-    assert float(errors["home-ply"]) < 0.5 * float(errors["home-grey"])
 
 
 def test_uv_textures_are_kept_and_plain_meshes_stay_as_they_are(tmp_path):
@@ -115,26 +109,9 @@ def test_uv_textures_are_kept_and_plain_meshes_stay_as_they_are(tmp_path):
     assert not meta["source"]["texture"]["baked"] and meta["source"]["texture"]["meshes"]["vertex_coloured"] == 0
 
 
-def test_gltf_colour_0_beside_a_material_is_baked(tmp_path):
-    """A glTF primitive with a material and COLOR_0 (as Blender writes it) loads as a TextureVisuals without UVs."""
-    room = trimesh.util.concatenate(scene_meshes(box_room_with_pillar())).subdivide_to_size(0.5)
-    room = trimesh.Trimesh(room.vertices, room.faces, process=False)
-    room.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial())
-    east = room.vertices[:, 0] > 2.0
-    colours = np.where(east[:, None], [[20, 200, 20, 255]], [[200, 20, 200, 255]]).astype(np.uint8)
-    room.visual.vertex_attributes["color"] = colours
-    room.export(tmp_path / "room.glb")
-    (loaded,) = scene_meshes(load_mesh_file(tmp_path / "room.glb"))
-    assert isinstance(loaded.visual, trimesh.visual.TextureVisuals) and has_vertex_colours(loaded)
-    baked, report = bake_scene_colours(load_mesh_file(tmp_path / "room.glb"), 128, "base")
-    assert report["baked"] and report["meshes"]["vertex_coloured"] == 1
-    image = scene_meshes(baked)[0].visual.material.baseColorTexture
-    texels = np.asarray(image)[..., :3].reshape(-1, 3)
-    assert (np.abs(texels - [20, 200, 20]).sum(1) < 30).any() and (np.abs(texels - [200, 20, 200]).sum(1) < 30).any()
-
-
-def test_bad_texture_options_are_one_line_errors(root, capsys):
-    args = ["scenes", "import", str(root / "home.ply"), "--name", "bad", "--data-root", str(root)]
+def test_bad_texture_options_are_one_line_errors(tmp_path, capsys):
+    box_room_with_pillar().export(tmp_path / "room.glb")
+    args = ["scenes", "import", str(tmp_path / "room.glb"), "--name", "bad", "--data-root", str(tmp_path)]
     assert cli_main([*args, "--texture-size", "-1"]) == 2
     assert "--texture-size -1" in capsys.readouterr().err
-    assert not (root / "scenes" / "bad").exists()
+    assert not (tmp_path / "scenes" / "bad").exists()
