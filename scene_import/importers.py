@@ -12,6 +12,7 @@ from pathlib import Path
 from .bundle import SceneBundle
 from .errors import SceneError
 from .sources import import_mesh
+from .texture import TEXTURE_SIZE
 
 MAP_SUFFIXES = (".yaml", ".yml")
 WORLD_SUFFIXES = (".sdf", ".world")
@@ -25,6 +26,8 @@ class ImportOptions:
     scale: float | None = None
     models: list[str] = field(default_factory=list)
     allow_missing_textures: bool = False
+    texture_size: int | None = None
+    colours: str | None = None
 
 
 def source_kind(path: str | Path) -> str:
@@ -40,8 +43,11 @@ def check_options(kind: str, opts: ImportOptions) -> None:
         "--scale": opts.scale is not None,
         "--allow-missing-textures": opts.allow_missing_textures,
         "--models": bool(opts.models),
+        "--texture-size": opts.texture_size is not None,
+        "--colours": opts.colours is not None,
     }
-    applies = {"mesh": ("--up", "--scale", "--allow-missing-textures"), "world": ("--models",), "map": ()}[kind]
+    mesh_only = ("--up", "--scale", "--allow-missing-textures", "--texture-size", "--colours")
+    applies = {"mesh": mesh_only, "world": ("--models",), "map": ()}[kind]
     wrong = [flag for flag, on in given.items() if on and flag not in applies]
     if wrong:
         what = {"map": "a ROS map (.yaml)", "world": "a Gazebo world (.sdf/.world)", "mesh": "a mesh file"}[kind]
@@ -74,4 +80,6 @@ def import_scene(
         data_root,
         overwrite,
         allow_missing_textures=opts.allow_missing_textures,
+        texture_size=TEXTURE_SIZE if opts.texture_size is None else opts.texture_size,
+        colours=opts.colours or "lit",
     )

@@ -13,10 +13,19 @@ from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.protection import check_scene_replaceable
 from scene_import import SceneBundle, list_scene_names, scenes_dir, sha256_file
 from scene_import.families import build_family_scene, scene_family_names
-from scene_import.importers import ImportOptions, import_scene
-from scene_import.texture import TEXTURE_SIZE
+from scene_import.importers import ImportOptions, import_scene, source_kind
+from scene_import.sources import reimport_source
+from scene_import.texture import COLOURS, TEXTURE_SIZE
 
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
+IMPORT_TEXTURE_HELP = (
+    f"texels per side of the texture a mesh's vertex colours are baked into (default {TEXTURE_SIZE}; 0: none, "
+    "they render grey); UV textures are kept"
+)
+COLOURS_HELP = (
+    "a mesh's vertex colours are lit (photographs: a scan, a phone app, Replica; the renderer's lighting is undone as "
+    "fuse does; default) or base (albedo colours, baked as they are)"
+)
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -58,6 +67,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="DIR",
         help="a world's model folders for model://NAME (repeatable; then $GAZEBO_MODEL_PATH)",
     )
+    i.add_argument("--texture-size", type=int, default=None, metavar="PX", help=IMPORT_TEXTURE_HELP)
+    i.add_argument("--colours", default=None, choices=COLOURS, help=COLOURS_HELP)
     i.set_defaults(func=cmd_import)
 
     s = verbs.add_parser("scan", parents=[late], help="render RGB-D sweeps of a scene, write COLMAP, fuse a twin")
@@ -132,19 +143,20 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    opts = ImportOptions(args.up, args.scale, args.models, args.allow_missing_textures)
+    opts = ImportOptions(args.up, args.scale, args.models, args.allow_missing_textures, args.texture_size, args.colours)
     if args.overwrite:
-        source = {
-            "sha256": sha256_file(existing_file(args.mesh, "file to import")),
-            "up": args.up or "z",
-            "scale": 1.0 if args.scale is None else args.scale,
-        }
+        if source_kind(args.mesh) == "mesh":
+            size = TEXTURE_SIZE if args.texture_size is None else args.texture_size
+            source = reimport_source(args.mesh, args.name, args.up or "z", args.scale or 1.0, size, args.data_root)
+        else:
+            source = {"sha256": sha256_file(existing_file(args.mesh, "file to import")), "up": "z", "scale": 1.0}
         guard_overwrite(args, args.name, source)
     bundle = import_scene(args.mesh, args.name, opts, args.data_root, args.overwrite)
     missing = bundle.meta["source"].get("missing_textures")
     if missing:
         print(f"warning: imported without the missing texture file(s) {', '.join(missing)}", file=sys.stderr)
     print(describe(bundle))
+    print(f"colour: {bundle.meta['source']['texture']['message']}")
     return 0
 
 
