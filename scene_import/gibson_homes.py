@@ -60,9 +60,6 @@ PLANS = 3  # plans tried per seed
 PLAN_NC_GOALS = 30  # goals of the quick navigation complexity of a plan ...
 PLAN_RESOLUTION = 0.05  # ... on a grid this coarse (m)
 NC_TOLERANCE = 0.06  # a plan's navigation complexity this close to Gibson's is kept
-# Every split's episodes (tasks.episodes.EpisodeRules): at least 4 m of path, which is 1.6 x the straight line or more,
-# none kept below it. Habitat's rules (1 m, 1.1, 5 % kept) left plain PointNav within 0.11 SPL of the A* oracle here.
-EPISODE_RULES = {"min_geodesic": 4.0, "min_ratio": 1.6, "keep_easy": 0.0}
 GAP = 0.02  # m between a piece and the wall's face
 WALKWAY = 0.9  # m left free in front of a piece
 SPACING = 0.6  # m kept between pieces
@@ -269,5 +266,5 @@ def build_gibson_bundle(
         {"kind": "procedural", "family": family, "seed": int(seed)},
         data_root=data_root,
         overwrite=overwrite,
-        extra={"up": "z", "scale": 1.0, "layout": info, "episode_rules": dict(EPISODE_RULES)},
+        extra={"up": "z", "scale": 1.0, "layout": info},
     )
