@@ -20,7 +20,7 @@ import torch
 
 from agents.policy.perf import CPU_PPO, _nav_vecenv, learner_sps, random_encoder
 from scene_import import build_procedural
-from tasks import make_env, make_episodes
+from tasks import bundle_env, make_episodes
 from tasks.perf import raw_render_fps
 
 
@@ -50,15 +50,7 @@ def main() -> None:
         rows.append(("raw render, one camera", "-", raw, 1.0))
 
         def make(n: int, curriculum=None):
-            return make_env(
-                scene=bundle.name,
-                episodes=episodes,
-                split="train",
-                num_envs=n,
-                data_root=root,
-                goal_provider=curriculum,
-                sim_backend="physx_cpu",
-            )
+            return bundle_env(bundle, root, episodes, 64, num_envs=n, goal_provider=curriculum, sim_backend="physx_cpu")
 
         for n in (int(x) for x in args.envs.split(",")):
             env = make(n)

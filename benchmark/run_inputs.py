@@ -22,7 +22,7 @@ from benchmark.run_vae import prepare_vae, source_vae
 from curricula import make_curriculum
 from scene_import import SceneBundle
 from scene_import.families import build_family_scene, family_of
-from tasks import load_episodes, make_env, make_episodes, save_episodes
+from tasks import bundle_env, load_episodes, make_episodes, save_episodes
 from tasks.episodes import default_episodes_path
 
 # called with the config, the scene and the train and test episode files once they exist, before the VAE and cache
@@ -159,16 +159,15 @@ def rendered_env(
 ) -> Any:
     """The PointNav env ``env_id`` with SAPIEN cameras at the preset's resolution (training, evaluation and the
     calibration all make it here); ``shuffle`` None: shuffled on the train split."""
-    return make_env(
-        scene=bundle.name,
-        episodes=episodes,
+    return bundle_env(
+        bundle,
+        root,
+        episodes,
+        preset.sensor,
         split=split,
         env_id=env_id,
         num_envs=num_envs,
-        sensor_width=preset.sensor,
-        sensor_height=preset.sensor,
         goal_provider=goal_provider,
-        data_root=root,
         seed=seed,
         shuffle=shuffle,
     )

@@ -5,7 +5,7 @@ another home's policy and VAE: the scene is the env's ``scene`` argument, so no 
 
 Public face::
 
-    from tasks import make_env, GoalProvider, FinalGoalProvider, make_episodes, load_episodes, save_episodes
+    from tasks import make_env, bundle_env, GoalProvider, FinalGoalProvider, make_episodes, load_episodes, save_episodes
     from tasks import pointnav_env_ids, check_actions, register_metric   # env ids, the action check, metrics
 """
 
@@ -20,7 +20,7 @@ from .goals import FinalGoalProvider, GoalProvider  # noqa: E402
 from .metric_plugins import register_metric  # noqa: E402
 from .motion import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT  # noqa: E402
 from .pointnav_env import PointNavEnv  # noqa: E402
-from .vector import PointNavVecEnv, env_class, make_env, pointnav_env_ids  # noqa: E402
+from .vector import PointNavVecEnv, bundle_env, env_class, make_env, pointnav_env_ids  # noqa: E402
 
 __all__ = [
     "MOVE_FORWARD",
@@ -34,6 +34,7 @@ __all__ = [
     "PointNavEnv",
     "PointNavVecEnv",
     "TaskError",
+    "bundle_env",
     "check_actions",
     "env_class",
     "load_episodes",

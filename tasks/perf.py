@@ -20,7 +20,7 @@ from scene_import.render_device import require_render_device
 from scene_import.sapien_scene import BundleViewer
 
 from .episodes import make_episodes
-from .vector import make_env
+from .vector import bundle_env
 
 SIZES = (64, 128)
 
@@ -37,16 +37,7 @@ def raw_render_fps(bundle: SceneBundle, size: int, frames: int, rng: np.random.G
 
 
 def _env_sps(bundle: SceneBundle, data_root: Path, size: int, num_envs: int, steps: int, episodes) -> float:
-    env = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        data_root=data_root,
-        num_envs=num_envs,
-        sensor_width=size,
-        sensor_height=size,
-        sim_backend="physx_cpu",
-        seed=0,
-    )
+    env = bundle_env(bundle, data_root, episodes, size, num_envs=num_envs, sim_backend="physx_cpu", seed=0)
     gen = torch.Generator().manual_seed(0)
     env.reset()
     env.step(torch.zeros(num_envs, dtype=torch.long))

@@ -23,7 +23,15 @@ from .metric_plugins import plugin_metric_names
 from .nav_core import NavCore
 from .pointnav_env import PointNavEnv, resolve_episodes
 
-__all__ = ["METRIC_KEYS", "PointNavVecEnv", "check_actions", "env_class", "make_env", "pointnav_env_ids"]
+__all__ = [
+    "METRIC_KEYS",
+    "PointNavVecEnv",
+    "bundle_env",
+    "check_actions",
+    "env_class",
+    "make_env",
+    "pointnav_env_ids",
+]
 
 
 def pointnav_env_ids() -> list[str]:
@@ -167,3 +175,16 @@ def make_env(
     else:
         envs = [cls(num_envs=1, sim_backend=sim_backend, **common) for _ in range(num_envs)]
     return PointNavVecEnv(envs, seed=seed, shuffle=default_shuffle(split, shuffle))
+
+
+def bundle_env(bundle: SceneBundle, data_root, episodes, size: int, **make_env_kwargs) -> PointNavVecEnv:
+    """``make_env`` on a loaded ``bundle`` of ``data_root`` with square ``size`` px sensors (benchmarks, tests);
+    the other arguments are ``make_env``'s (``split`` defaults to train)."""
+    return make_env(
+        scene=bundle.name,
+        episodes=episodes,
+        data_root=data_root,
+        sensor_width=size,
+        sensor_height=size,
+        **make_env_kwargs,
+    )

@@ -14,7 +14,7 @@ from agents.perception.latent_cache import LatentCacheMismatch, open_cache
 from agents.perception.lattice import Lattice, LatticeSpec
 from agents.policy.cached_env import CachedPointNavEnv
 from scene_import.sapien_scene import BundleViewer
-from tasks import make_env, make_episodes
+from tasks import bundle_env, make_episodes
 
 SIZE = 32
 SPEC = LatticeSpec(spacing=1.0)
@@ -117,17 +117,7 @@ def test_a_cache_of_another_vae_is_refused_with_the_rebuild_flag(home, tmp_path)
 def test_cached_env_plays_the_rendered_env_step_for_step(home):
     root, bundle, _, _, cache = home
     episodes = make_episodes(bundle, "val", 4, seed=0)
-    rendered = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="val",
-        num_envs=2,
-        sensor_width=SIZE,
-        sensor_height=SIZE,
-        data_root=root,
-        seed=0,
-        shuffle=False,
-    )
+    rendered = bundle_env(bundle, root, episodes, SIZE, split="val", num_envs=2, seed=0, shuffle=False)
     cached = CachedPointNavEnv(bundle, episodes, cache, 2, seed=0, shuffle=False, snap_yaw=False)
     rng = np.random.default_rng(0)
     (o_r, i_r), (o_c, i_c) = rendered.reset(seed=0), cached.reset(seed=0)
@@ -177,17 +167,7 @@ def test_a_policy_trained_on_the_cache_scores_the_same_rendered(home):
         env = (
             CachedPointNavEnv(bundle, test, cache, 4, seed=0, shuffle=False, snap_yaw=False)
             if cached
-            else make_env(
-                scene=bundle.name,
-                episodes=test,
-                split="test",
-                num_envs=4,
-                sensor_width=SIZE,
-                sensor_height=SIZE,
-                data_root=root,
-                seed=0,
-                shuffle=False,
-            )
+            else bundle_env(bundle, root, test, SIZE, split="test", num_envs=4, seed=0, shuffle=False)
         )
         env.max_episode_steps = 100
         out = evaluate(env, agent, len(test), seed=0, progress=False).summary()

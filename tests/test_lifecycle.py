@@ -13,7 +13,7 @@ from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
 from agents.policy.cached_env import CachedPointNavEnv
 from curricula import make_curriculum
-from tasks import make_env, make_episodes
+from tasks import bundle_env, make_episodes
 from tasks.episode_order import EpisodeOrder
 
 SIZE = 16
@@ -41,18 +41,8 @@ def rooms(tmp_path_factory):
 def pair(rooms, stop_action: bool):
     """The rendered and the cached env over the same episodes, each with its own WP-3 curriculum."""
     root, bundle, cache, episodes = rooms
-    rendered = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="train",
-        num_envs=2,
-        sensor_width=SIZE,
-        sensor_height=SIZE,
-        goal_provider=make_curriculum("wp3", bundle.navmap),
-        stop_action=stop_action,
-        data_root=root,
-        seed=4,
-    )
+    wp3 = make_curriculum("wp3", bundle.navmap)
+    rendered = bundle_env(bundle, root, episodes, SIZE, num_envs=2, goal_provider=wp3, stop_action=stop_action, seed=4)
     cached = CachedPointNavEnv(
         bundle,
         episodes,
@@ -128,15 +118,7 @@ def test_episodes_are_chosen_by_one_order(rooms):
     cached = CachedPointNavEnv(bundle, episodes, cache, 3, seed=3)
     _, info = cached.reset()
     assert info["episode_index"].tolist() == EpisodeOrder(12, True, 3).next(3)
-    env = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="val",
-        sensor_width=SIZE,
-        sensor_height=SIZE,
-        data_root=root,
-        obs_mode="none",
-    )
+    env = bundle_env(bundle, root, episodes, SIZE, split="val", obs_mode="none")
     sub = env.envs[0]  # the ManiSkill env itself, reset with no episode index: file order on the val split
     picked = []
     for seed in (0, None, None, 0):

@@ -19,6 +19,7 @@ from tasks import (
     TURN_LEFT,
     Episode,
     TaskError,
+    bundle_env,
     make_env,
     make_episodes,
     pointnav_env_ids,
@@ -42,18 +43,14 @@ def episodes(home):
 @pytest.fixture(scope="module")
 def env(home, episodes):
     root, bundle = home
-    e = make_env(
-        scene=bundle.name, episodes=episodes, split="val", data_root=root, sensor_width=SIZE, sensor_height=SIZE
-    )
+    e = bundle_env(bundle, root, episodes, SIZE, split="val")
     yield e
     e.close()
 
 
 def one_episode_env(home, ep, **kw):
     root, bundle = home
-    return make_env(
-        scene=bundle.name, episodes=[ep], split="val", data_root=root, sensor_width=SIZE, sensor_height=SIZE, **kw
-    )
+    return bundle_env(bundle, root, [ep], SIZE, split="val", **kw)
 
 
 def astar_path(nav, start, goal):
@@ -191,16 +188,7 @@ def test_waypoints_switch_and_reward(home):
 
 def test_two_envs_stop_action_auto_reset(home, episodes):
     root, bundle = home
-    e = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="val",
-        data_root=root,
-        num_envs=2,
-        sensor_width=SIZE,
-        sensor_height=SIZE,
-        stop_action=True,
-    )
+    e = bundle_env(bundle, root, episodes, SIZE, split="val", num_envs=2, stop_action=True)
     assert e.num_envs == 2 and e.num_actions == 4
     obs, info = e.reset(seed=0)
     assert info["episode_index"].tolist() == [0, 1]
@@ -259,16 +247,7 @@ def tensors(tree, key: str = "") -> list[tuple[str, torch.Tensor]]:
 def test_state_round_trip_replays_the_same_steps(home, episodes, env_id):
     """get_state_dict, steps, set_state_dict, the same steps: identical observations, rewards and metrics."""
     root, bundle = home
-    e = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        data_root=root,
-        sensor_width=SIZE,
-        sensor_height=SIZE,
-        stop_action=True,
-        seed=0,
-        env_id=env_id,
-    )
+    e = bundle_env(bundle, root, episodes, SIZE, stop_action=True, seed=0, env_id=env_id)
     inner = e.envs[0]
     e.reset(seed=0)
     rng = np.random.default_rng(0)  # forward-heavy: walls, slides, goals reached

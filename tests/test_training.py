@@ -49,20 +49,10 @@ def encoder(seed: int = 0):
 
 
 def make_vec(home, curriculum, episodes, num_envs: int, seed: int = 0) -> NavVecEnv:
-    from tasks import make_env
+    from tasks import bundle_env
 
     root, bundle, _, _ = home
-    env = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="train",
-        num_envs=num_envs,
-        sensor_width=SENSOR,
-        sensor_height=SENSOR,
-        goal_provider=curriculum,
-        data_root=root,
-        seed=seed,
-    )
+    env = bundle_env(bundle, root, episodes, SENSOR, num_envs=num_envs, goal_provider=curriculum, seed=seed)
     return NavVecEnv(env, encoder(seed), curriculum, env.max_episode_steps, seed=seed)
 
 
@@ -104,20 +94,10 @@ def test_resume_continues_iterations_and_curriculum_stage(home, tmp_path):
 
 
 def greedy_success(home, agent, episodes, seed: int = 0) -> float:
-    from tasks import make_env
+    from tasks import bundle_env
 
     root, bundle, _, _ = home
-    env = make_env(
-        scene=bundle.name,
-        episodes=episodes,
-        split="test",
-        num_envs=4,
-        sensor_width=SENSOR,
-        sensor_height=SENSOR,
-        data_root=root,
-        seed=seed,
-        shuffle=False,
-    )
+    env = bundle_env(bundle, root, episodes, SENSOR, split="test", num_envs=4, seed=seed, shuffle=False)
     env.max_episode_steps = 100
     result = evaluate(env, agent, len(episodes), seed=seed, progress=False)
     env.close()

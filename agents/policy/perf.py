@@ -117,7 +117,7 @@ def training_perf_rows(
     """The rows above; builds a procedural home (and a coarse cache of a random VAE) in a temporary folder."""
     from agents.perception.latent_cache import open_cache
     from agents.perception.lattice import LatticeSpec
-    from tasks import make_env, make_episodes
+    from tasks import bundle_env, make_episodes
 
     from .cached_env import CachedPointNavEnv
 
@@ -137,15 +137,13 @@ def training_perf_rows(
             bar.update(1)
             rendered_env = _nav_vecenv(
                 bundle,
-                lambda c: make_env(
-                    scene=bundle.name,
-                    episodes=episodes,
-                    split="train",
+                lambda c: bundle_env(
+                    bundle,
+                    root,
+                    episodes,
+                    size,
                     num_envs=rendered_envs,
-                    sensor_width=size,
-                    sensor_height=size,
                     goal_provider=c,
-                    data_root=root,
                     seed=seed,
                     sim_backend="physx_cpu",
                 ),
