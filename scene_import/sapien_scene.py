@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ class RGBDCamera:
 
 
 class BundleViewer:
-    """A bundle loaded in SAPIEN with one RGB-D camera: ``view(xy, yaw)`` renders a frame."""
+    """A bundle loaded in SAPIEN with ``num_cameras`` RGB-D cameras: ``view(xy, yaw)`` renders a frame (the first)."""
 
     def __init__(
         self,
@@ -113,11 +114,16 @@ class BundleViewer:
         height: int = 64,
         fov_deg: float = CAMERA_FOV_DEG,
         max_depth: float = MAX_DEPTH,
+        num_cameras: int = 1,
     ) -> None:
         self.bundle = bundle
         self.scene = load_bundle_scene(bundle, collision=False)
-        self.camera = RGBDCamera(self.scene, width, height, fov_deg, max_depth)
+        self.cameras = [
+            RGBDCamera(self.scene, width, height, fov_deg, max_depth, name=f"rgbd-{k}") for k in range(num_cameras)
+        ]
+        self.camera = self.cameras[0]
         self.eye_z = bundle.navmap.floor_z + CAMERA_HEIGHT
+        self.max_depth = max_depth
 
     def view(self, xy: np.ndarray, yaw: float, pitch: float = 0.0) -> RGBDFrame:
         """Render from world xy at camera height, looking along ``yaw`` (radians)."""
@@ -125,30 +131,17 @@ class BundleViewer:
         return self.camera.render()
 
 
-class SweepViewer:
-    """A bundle in SAPIEN with one camera per yaw: ``sweep(xy)`` renders every yaw at a point in one update.
+class SweepViewer(BundleViewer):
+    """A ``BundleViewer`` with one camera per yaw: ``sweep(xy)`` renders every yaw at a point in one update.
 
-    Each camera is the ``RGBDCamera`` that ``BundleViewer`` uses, so a sweep's frames equal ``BundleViewer``'s
-    views of the same poses; sharing one ``update_render`` per point is what makes it faster.
+    Each camera is the ``RGBDCamera`` that ``view`` uses, so a sweep's frames equal ``BundleViewer``'s views of
+    the same poses; sharing one ``update_render`` per point is what makes it faster.
     """
 
-    def __init__(
-        self,
-        bundle: SceneBundle,
-        yaws: np.ndarray,
-        width: int = 64,
-        height: int = 64,
-        fov_deg: float = CAMERA_FOV_DEG,
-        max_depth: float = MAX_DEPTH,
-    ) -> None:
-        self.bundle = bundle
+    def __init__(self, bundle: SceneBundle, yaws: np.ndarray, *camera: Any) -> None:
+        """``camera``: ``BundleViewer``'s width, height, fov_deg and max_depth, in that order."""
         self.yaws = np.asarray(yaws, dtype=np.float64)
-        self.scene = load_bundle_scene(bundle, collision=False)
-        self.cameras = [
-            RGBDCamera(self.scene, width, height, fov_deg, max_depth, name=f"rgbd-{k}") for k in range(len(self.yaws))
-        ]
-        self.eye_z = bundle.navmap.floor_z + CAMERA_HEIGHT
-        self.max_depth = max_depth
+        super().__init__(bundle, *camera, num_cameras=len(self.yaws))
 
     def sweep(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """uint8 RGB (Y, H, W, 3) and depth metres (Y, H, W, 1) for every yaw at world ``xy``."""
