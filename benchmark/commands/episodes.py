@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from astarnav_core.paths import check_name
-from benchmark.commands.options import action_parser
+from benchmark.commands.options import action_parser, add_verb
 from benchmark.validate import positive_int
 from leaderboard.protection import check_not_benchmark_file
 from scene_import import SceneBundle
@@ -24,7 +24,7 @@ from tasks.snap import SNAP_TOLERANCE
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    parser = sub.add_parser("episodes", parents=[common], help="make PointNav episode files")
+    parser = add_verb(sub, common, "episodes", "make PointNav episode files", None)
     late = action_parser()  # --data-root before or after the action word
     verbs = parser.add_subparsers(dest="episodes_verb", metavar="ACTION", required=True)
     make = verbs.add_parser("make", parents=[late], help="sample start/goal episodes for a scene")

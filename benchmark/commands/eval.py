@@ -14,7 +14,7 @@ from leaderboard.store import METRICS, Store
 from leaderboard.video import check_video_dir, write_episode_videos
 from scene_import import SceneBundle
 
-from .options import add_eval_options, add_target_argument, limits_from
+from .options import add_eval_options, add_target_argument, add_verb, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -52,12 +52,7 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "eval",
-        parents=[common],
-        help="evaluate a run or checkpoint on a benchmark (no recording)",
-        description=__doc__,
-    )
+    p = add_verb(sub, common, "eval", "evaluate a run or checkpoint on a benchmark (no recording)", __doc__)
     add_target_argument(p)
     add_eval_options(p)
     p.add_argument(

@@ -15,7 +15,7 @@ from leaderboard.ranking import entry_groups
 from leaderboard.store import default_db_path
 from tasks.episodes import MAX_EPISODES
 
-from .options import action_parser, add_db_option
+from .options import action_parser, add_db_option, add_verb
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -47,12 +47,7 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "leaderboard",
-        parents=[common],
-        help="show the ranked leaderboard or write it as HTML",
-        description=__doc__,
-    )
+    p = add_verb(sub, common, "leaderboard", "show the ranked leaderboard or write it as HTML", __doc__)
     p.add_argument("--benchmark", default=None, metavar="NAME", help="one benchmark (default: all)")
     add_db_option(p)
     p.add_argument(

@@ -1,5 +1,5 @@
-"""Option helpers shared by the verbs: ``--data-root`` (before or after an action word), ``--db``, the
-submission argument and the evaluation options of ``eval`` and ``submit``."""
+"""Option helpers shared by the verbs: a verb's parser, ``--data-root`` (before or after an action word),
+``--db``, the submission argument and the evaluation options of ``eval`` and ``submit``."""
 
 from __future__ import annotations
 
@@ -18,6 +18,13 @@ def common_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--data-root", default=None, metavar="DIR", help=DATA_ROOT_HELP)
     return common
+
+
+def add_verb(
+    sub: argparse._SubParsersAction, common: argparse.ArgumentParser, name: str, help: str, description: str | None
+) -> argparse.ArgumentParser:
+    """The parser of verb ``name``: ``common``'s options, ``help`` in the verb list, ``description`` in its --help."""
+    return sub.add_parser(name, parents=[common], help=help, description=description)
 
 
 def action_parser() -> argparse.ArgumentParser:
@@ -60,21 +67,20 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
         "--manifest", default=None, metavar="JSON", help="manifest of a bare checkpoint (default: X.json beside X.pt)"
     )
     add_db_option(p)
-    p.add_argument(
-        "--episode-timeout",
-        type=seconds_at_least(EvalLimits.MIN_EPISODE_S),
-        default=EvalLimits.episode_s,
-        metavar="S",
-        help=f"seconds one episode may take (at least {EvalLimits.MIN_EPISODE_S:g}; default %(default)s)",
-    )
-    p.add_argument(
-        "--timeout",
-        type=seconds_at_least(EvalLimits.MIN_TOTAL_S),
-        default=EvalLimits.total_s,
-        metavar="S",
-        help=f"seconds the whole evaluation may take (at least {EvalLimits.MIN_TOTAL_S:g}; default %(default)s)",
-    )
+    _add_seconds_option(p, "--episode-timeout", EvalLimits.MIN_EPISODE_S, EvalLimits.episode_s, "one episode")
+    _add_seconds_option(p, "--timeout", EvalLimits.MIN_TOTAL_S, EvalLimits.total_s, "the whole evaluation")
     p.add_argument("--seed", type=seed_int, default=0, help=f"evaluation seed, 0..{SEED_MAX} (default 0)")
+
+
+def _add_seconds_option(p: argparse.ArgumentParser, flag: str, minimum: float, default: float, what: str) -> None:
+    """``flag S``: the seconds ``what`` may take, at least ``minimum``."""
+    p.add_argument(
+        flag,
+        type=seconds_at_least(minimum),
+        default=default,
+        metavar="S",
+        help=f"seconds {what} may take (at least {minimum:g}; default %(default)s)",
+    )
 
 
 def limits_from(args: argparse.Namespace, **kw) -> EvalLimits:

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from benchmark.validate import new_output_file
 
+from .options import add_verb
+
 # (section, module, function): each function returns rows {what, size, value, unit[, ratio, target]}
 SECTIONS = (
     ("env", "tasks.perf", "env_perf_rows"),
@@ -21,9 +23,8 @@ SECTIONS = (
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "perf", parents=[common], help="measure render, env, planner, encoder and training speed (1 and 2 processes)"
-    )
+    summary = "measure render, env, planner, encoder and training speed (1 and 2 processes)"
+    p = add_verb(sub, common, "perf", summary, None)
     p.add_argument("--only", nargs="+", choices=[s[0] for s in SECTIONS], help="sections to run (default: all)")
     p.add_argument("--markdown", action="store_true", help="print a Markdown table (for the README)")
     p.add_argument(

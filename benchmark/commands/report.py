@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .options import add_verb
+
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
+    p = add_verb(
+        sub,
+        common,
         "report",
-        parents=[common],
-        help="write docs/results.md and its figures from the runs, studies and leaderboard",
-        description="Reads every finished run's metrics.json and config.json, every study's results.csv and the "
+        "write docs/results.md and its figures from the runs, studies and leaderboard",
+        "Reads every finished run's metrics.json and config.json, every study's results.csv and the "
         "leaderboard store under the data root (nothing is run or changed there), and writes a Markdown document: "
         "each table names the command that made its numbers and the machine (CPU model, GPU). Figures go to "
         "img/results/ beside it. Only a file this command wrote is replaced.",

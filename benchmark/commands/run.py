@@ -7,13 +7,16 @@ import argparse
 from benchmark.presets import EXPERIMENT_PRESETS, OBS_MODES
 from benchmark.validate import positive_float, positive_int
 
+from .options import add_verb
+
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
+    p = add_verb(
+        sub,
+        common,
         "run",
-        parents=[common],
-        help="train PPO-LSTM with a curriculum and evaluate it",
-        description="Build or reuse the scene, episodes and VAE; train; evaluate on test episodes.",
+        "train PPO-LSTM with a curriculum and evaluate it",
+        "Build or reuse the scene, episodes and VAE; train; evaluate on test episodes.",
     )
     # defaults (benchmark.run.RUN_DEFAULTS) are applied later, so that --resume can tell a given flag from none
     p.add_argument(

@@ -8,13 +8,16 @@ import os
 from benchmark.presets import EXPERIMENT_PRESETS
 from benchmark.validate import positive_int
 
+from .options import add_verb
+
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
+    p = add_verb(
+        sub,
+        common,
         "study",
-        parents=[common],
-        help="compare curricula over seeds (the paper's table)",
-        description="Every (curriculum, seed) is an ordinary `benchmark run`, evaluated on the "
+        "compare curricula over seeds (the paper's table)",
+        "Every (curriculum, seed) is an ordinary `benchmark run`, evaluated on the "
         "benchmark's held-out episodes and submitted to the leaderboard. A killed "
         "study resumes where it stopped; finished runs are reused. Writes "
         "<data_root>/studies/NAME/{results.csv,table.md,curves.png,paths.png,"

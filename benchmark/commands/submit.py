@@ -11,7 +11,7 @@ from benchmark.validate import non_negative_int
 from leaderboard import submit
 from leaderboard.pending import record_pending
 
-from .options import add_eval_options, add_target_argument, limits_from
+from .options import add_eval_options, add_target_argument, add_verb, limits_from
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -36,12 +36,7 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "submit",
-        parents=[common],
-        help="evaluate a run or checkpoint and add it to the leaderboard",
-        description=__doc__,
-    )
+    p = add_verb(sub, common, "submit", "evaluate a run or checkpoint and add it to the leaderboard", __doc__)
     add_target_argument(p)
     p.add_argument("--name", required=True, help="entry name on the leaderboard (one checkpoint per name)")
     add_eval_options(p)

@@ -9,11 +9,11 @@ from astarnav_core.paths import existing_file
 from benchmark.validate import new_output_file
 from scene_import.bundle import SceneBundle
 
-from .options import action_parser
+from .options import action_parser, add_verb
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    vae = sub.add_parser("vae", parents=[common], help="collect views and train the twin VAE of a scene")
+    vae = add_verb(sub, common, "vae", "collect views and train the twin VAE of a scene", None)
     verbs = vae.add_subparsers(dest="vae_verb", metavar="ACTION", required=True)
     late = action_parser()  # --data-root after the action too (`vae --data-root X train` keeps X)
 
