@@ -51,7 +51,10 @@ class SharedTrunkActor(PaperRNNModel):
 
 
 class ValueHead(nn.Module):
-    """The critic: FC256-tanh (``hidden_dims``) -> value, on a ``SharedTrunkActor``'s trunk output."""
+    """The critic: FC256-tanh (``hidden_dims``) -> value, on a ``SharedTrunkActor``'s trunk output.
+
+    rsl-rl builds every model as ``cls(obs, obs_groups, obs_set, output_dim, **cfg)`` with the same config keys
+    for actor and critic, hence ``PaperRNNModel``'s signature; the head reads only the last four it names."""
 
     is_recurrent: bool = True
 
