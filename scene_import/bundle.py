@@ -113,8 +113,10 @@ def write_bundle(
     config: NavMapConfig = NavMapConfig(),
     overwrite: bool = False,
     extra: dict[str, Any] | None = None,
+    navmap: NavMap | None = None,
 ) -> SceneBundle:
-    """Compute the navmap of a z-up metric scene and write the bundle atomically (temp dir, rename)."""
+    """Compute the navmap of a z-up metric scene (unless the caller has: ``navmap``) and write the bundle
+    atomically (temp dir, rename)."""
     check_name(name)
     final = scenes_dir(data_root) / name
     if final.exists() and not overwrite:
@@ -124,7 +126,7 @@ def write_bundle(
     extent = mesh.bounds[1] - mesh.bounds[0]
     if not np.all(np.isfinite(extent)) or extent[:2].max() > MAX_EXTENT_M or extent[:2].max() < 0.5:
         raise SceneError(f"mesh is {extent.round(3).tolist()} m across: not a building (check --scale and --up)")
-    navmap = compute_navmap(mesh, config)
+    navmap = navmap if navmap is not None else compute_navmap(mesh, config)
     if navmap.largest_area_m2 < MIN_NAVIGABLE_M2:
         raise SceneError(
             f"the largest navigable area is {navmap.largest_area_m2:.2f} m^2, below the "

@@ -1,30 +1,33 @@
-"""RGB-D scans: render sweeps of a bundle with SAPIEN into a COLMAP model, and fuse COLMAP RGB-D with open3d TSDF.
+"""RGB-D scans: render sweeps of a bundle with SAPIEN into a COLMAP model, and fuse RGB-D sequences (COLMAP,
+TUM, 7-Scenes, Redwood, plain poses: ``scene_import.sequences``) with open3d TSDF into a levelled bundle.
 
-A scan folder holds ``sparse/`` (a pycolmap text model: cameras, posed images), ``images/*.png`` (RGB) and
+A COLMAP scan folder holds ``sparse/`` (a pycolmap text model: cameras, posed images), ``images/*.png`` (RGB) and
 ``depth/*.png`` (16-bit depth in millimetres, 0 = no reading), the layout COLMAP's dense workspace uses.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from PIL import Image
 from tqdm import tqdm
 
-from astarnav_core.atomic import atomic_dir
 from astarnav_core.errors import AstarNavError
 from astarnav_core.extras import require
 from astarnav_core.paths import check_name
 
 from .bundle import SceneBundle, write_bundle
 from .errors import SceneError
-from .navmap import NavMapConfig
+from .level import cameras_up, level_mesh
+from .navmap import NavMap, NavMapConfig, compute_navmap
+from .sequences.frame import Frame, ReadOptions
+from .sequences.writers import RenderedFrame, write_sequence
 from .texture import TEXTURE_SIZE, BakeReport, bake_vertex_colours
 
-DEPTH_SCALE = 1000.0  # depth PNG units per meter
+MIN_SCAN_FLOOR_M2 = 2.0  # a fused scan's largest navigable island: room for PointNav episodes of a few metres
 
 
 def scan_viewpoints(
@@ -45,6 +48,22 @@ def scan_viewpoints(
     return poses
 
 
+def render_scan(
+    bundle: SceneBundle, width: int = 128, height: int = 128, spacing: float = 1.2
+) -> Iterator[RenderedFrame]:
+    """RGB-D sweeps of ``bundle`` rendered with SAPIEN, one frame at a time (depth 0 beyond range or sky)."""
+    from .sapien_scene import BundleViewer
+
+    viewer = BundleViewer(bundle, width, height)
+    cam = viewer.camera
+    K = cam.intrinsic()
+    for xy, yaw, pitch in scan_viewpoints(bundle, spacing):
+        frame = viewer.view(xy, yaw, pitch)
+        depth = frame.depth[..., 0].astype(np.float64)
+        depth[depth >= cam.max_depth - 1e-3] = 0.0
+        yield RenderedFrame(frame.rgb, depth, K, np.linalg.inv(cam.extrinsic_cv()))
+
+
 def write_scan(
     bundle: SceneBundle,
     out_dir: Path,
@@ -52,116 +71,52 @@ def write_scan(
     height: int = 128,
     spacing: float = 1.2,
     overwrite: bool = False,
+    fmt: str = "colmap",
 ) -> Path:
-    """Render RGB-D sweeps of ``bundle`` and write images, depth maps and a posed COLMAP model (atomically)."""
-    pycolmap = require("pycolmap", "scans", "writing a COLMAP model")
-
-    from .sapien_scene import BundleViewer
-
-    viewer = BundleViewer(bundle, width, height)
-    cam = viewer.camera
-    K = cam.intrinsic()
-    poses = scan_viewpoints(bundle, spacing)
-    with atomic_dir(Path(out_dir), "scan", overwrite=overwrite) as tmp:
-        (tmp / "images").mkdir()
-        (tmp / "depth").mkdir()
-        (tmp / "sparse").mkdir()
-        rec = pycolmap.Reconstruction()
-        camera = pycolmap.Camera(
-            model="PINHOLE", width=width, height=height, params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]], camera_id=1
-        )
-        rec.add_camera_with_trivial_rig(camera)
-        for i, (xy, yaw, pitch) in enumerate(tqdm(poses, desc="scan: rendering sweeps", unit="view")):
-            frame = viewer.view(xy, yaw, pitch)
-            name = f"{i:05d}.png"
-            Image.fromarray(frame.rgb).save(tmp / "images" / name)
-            depth = frame.depth[..., 0].astype(np.float64)
-            depth[depth >= cam.max_depth - 1e-3] = 0.0  # no reading (beyond range or sky)
-            Image.fromarray((depth * DEPTH_SCALE).round().astype(np.uint16)).save(tmp / "depth" / name)
-            ext = cam.extrinsic_cv()
-            pose = pycolmap.Rigid3d(pycolmap.Rotation3d(ext[:3, :3]), ext[:3, 3])
-            rec.add_image_with_trivial_frame(pycolmap.Image(name=name, camera_id=1, image_id=i + 1), pose)
-        rec.write_text(str(tmp / "sparse"))
-    return Path(out_dir)
-
-
-def check_frame_file(path: Path, what: str, image_name: str, size: tuple[int, int]) -> None:
-    """Raise SceneError unless ``path`` is a readable image of the COLMAP camera's ``size`` (width, height)."""
-    if not path.is_file():
-        raise SceneError(f"{path}: {what} missing for COLMAP image {image_name}")
-    try:
-        with Image.open(path) as im:
-            found = im.size
-    except (OSError, ValueError) as exc:
-        raise SceneError(f"{path}: not a readable {what} ({exc})") from exc
-    if tuple(found) != tuple(size):
-        raise SceneError(f"{path}: {what} is {found[0]}x{found[1]} px, its COLMAP camera is {size[0]}x{size[1]}")
+    """Render RGB-D sweeps of ``bundle`` and write them as a ``fmt`` sequence (default a posed COLMAP model),
+    atomically."""
+    if fmt == "colmap":
+        require("pycolmap", "scans", "writing a COLMAP model")
+    frames = render_scan(bundle, width, height, spacing)
+    total = len(scan_viewpoints(bundle, spacing))
+    return write_sequence(frames, Path(out_dir), fmt, overwrite=overwrite, total=total)
 
 
 def read_posed_frames(scan_dir: Path) -> list[dict]:
-    """Posed RGB-D frames of a COLMAP folder: intrinsics, world->camera extrinsic, image and depth paths."""
-    pycolmap = require("pycolmap", "scans", "reading a COLMAP model")
+    """Posed RGB-D frames of a COLMAP folder as dicts: intrinsics, world->camera extrinsic, image and depth paths
+    (the ``colmap`` reader of ``scene_import.sequences``)."""
+    from .sequences import read_frames
 
-    scan_dir = Path(scan_dir)
-    sparse = scan_dir / "sparse"
-    model_dir = sparse if (sparse / "images.txt").exists() or (sparse / "images.bin").exists() else scan_dir
-    if not ((model_dir / "images.txt").exists() or (model_dir / "images.bin").exists()):
-        raise SceneError(f"{scan_dir}: no COLMAP model (expected sparse/images.txt or images.bin)")
-    try:
-        rec = pycolmap.Reconstruction(str(model_dir))
-    except Exception as exc:
-        raise SceneError(f"{model_dir}: cannot read COLMAP model ({exc})") from exc
-    frames = []
-    for image in rec.images.values():
-        if not image.has_pose:
-            continue
-        cam = rec.cameras[image.camera_id]
-        ext = np.eye(4)
-        ext[:3] = np.asarray(image.cam_from_world().matrix())
-        color, depth = scan_dir / "images" / image.name, scan_dir / "depth" / image.name
-        for what, path in (("image", color), ("depth map", depth)):
-            check_frame_file(path, what, image.name, (cam.width, cam.height))
-        frames.append(
-            {
-                "K": np.asarray(cam.calibration_matrix()),
-                "width": cam.width,
-                "height": cam.height,
-                "extrinsic": ext,
-                "color": color,
-                "depth": depth,
-            }
-        )
-    if not frames:
-        raise SceneError(f"{model_dir}: COLMAP model has no posed images")
-    return frames
+    return [f.to_dict() for f in read_frames(Path(scan_dir), "colmap")]
 
 
-def fuse_tsdf(frames: list[dict], voxel: float = 0.03, max_depth: float = 8.0) -> trimesh.Trimesh:
-    """Integrate posed RGB-D frames into an open3d TSDF volume and extract a triangle mesh."""
+def fuse_tsdf(frames: list[Frame], voxel: float = 0.03, max_depth: float = 8.0) -> trimesh.Trimesh:
+    """Integrate posed RGB-D frames into an open3d TSDF volume and extract a triangle mesh (in the poses' frame)."""
     o3d = require("open3d", "scans", "TSDF fusion of a scan")
 
     volume = o3d.pipelines.integration.ScalableTSDFVolume(
         voxel_length=voxel, sdf_trunc=4 * voxel, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8
     )
     for f in tqdm(frames, desc="fuse: TSDF integration", unit="frame"):
-        color = o3d.io.read_image(str(f["color"]))
-        depth = o3d.io.read_image(str(f["depth"]))
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-            color, depth, depth_scale=DEPTH_SCALE, depth_trunc=max_depth, convert_rgb_to_intensity=False
+            o3d.geometry.Image(np.ascontiguousarray(f.rgb())),
+            o3d.geometry.Image(np.ascontiguousarray(f.depth_m())),
+            depth_scale=1.0,
+            depth_trunc=max_depth,
+            convert_rgb_to_intensity=False,
         )
-        K = f["K"]
-        intr = o3d.camera.PinholeCameraIntrinsic(f["width"], f["height"], K[0, 0], K[1, 1], K[0, 2], K[1, 2])
-        volume.integrate(rgbd, intr, f["extrinsic"])
+        K = f.K
+        intr = o3d.camera.PinholeCameraIntrinsic(f.width, f.height, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+        volume.integrate(rgbd, intr, f.extrinsic)
     mesh = volume.extract_triangle_mesh()
     if len(mesh.triangles) == 0:
-        raise SceneError("TSDF fusion produced an empty mesh (are the depth maps in millimetres?)")
-    tm = trimesh.Trimesh(
+        raise SceneError("TSDF fusion produced an empty mesh (check the depth scale and the poses)")
+    return trimesh.Trimesh(
         np.asarray(mesh.vertices),
         np.asarray(mesh.triangles),
         vertex_colors=(np.asarray(mesh.vertex_colors) * 255).astype(np.uint8),
         process=False,
     )
-    return orient_up(tm)
 
 
 def orient_up(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
@@ -184,6 +139,16 @@ def lit_colours_table() -> np.ndarray | None:
         return None
 
 
+def check_scan_floor(navmap: NavMap, min_m2: float = MIN_SCAN_FLOOR_M2) -> None:
+    """Refuse a fused scan whose largest navigable island is under ``min_m2``, with the area found."""
+    if navmap.largest_area_m2 < min_m2:
+        raise SceneError(
+            f"the scan covers too little floor to navigate: its largest navigable area is "
+            f"{navmap.largest_area_m2:.2f} m^2 (of {navmap.area_m2:.2f} m^2 in all), a scan needs {min_m2:g} m^2; "
+            "scan more of the floor (or check the depth scale, the poses and --up)"
+        )
+
+
 def fuse_scan(
     scan_dir: Path,
     name: str,
@@ -193,24 +158,48 @@ def fuse_scan(
     config: NavMapConfig = NavMapConfig(),
     extra_source: dict | None = None,
     texture_size: int = TEXTURE_SIZE,
+    fmt: str | None = None,
+    options: ReadOptions | None = None,
+    up: str = "auto",
+    estimate_poses: Callable[[list[Frame]], list[Frame]] | None = None,
 ) -> SceneBundle:
-    """Fuse a COLMAP RGB-D folder into a mesh, bake its vertex colours into a texture (``texture_size`` 0:
-    no texture) and write it as a bundle (source kind ``scan``; ``source.texture`` says what was baked)."""
+    """Fuse an RGB-D sequence (format ``fmt``, detected where None) into a mesh, level it (``up`` auto: from its
+    floor plane; else the named axis turned to +z), refuse it where it covers too little floor, bake its vertex
+    colours into a texture (``texture_size`` 0: no texture) and write it as a bundle (source kind ``scan``).
+    ``estimate_poses`` fills the frames' poses where the sequence has none."""
     check_name(name)
     if not (isinstance(voxel, (int, float)) and math.isfinite(voxel) and voxel > 0):
         raise SceneError(f"TSDF voxel size {voxel!r}: must be a positive number of meters (e.g. 0.03)")
-    frames = read_posed_frames(scan_dir)
-    mesh = fuse_tsdf(frames, voxel)
+    from .sequences import colour_note, detect_format, read_frames
+
+    fmt = fmt or detect_format(Path(scan_dir))
+    frames = read_frames(scan_dir, fmt, options)
+    if estimate_poses is not None:
+        frames = estimate_poses(frames)
+    frames = [f for f in frames if f.pose is not None]
+    mesh, levelling = level_mesh(fuse_tsdf(frames, voxel), up, cameras_up([f.pose for f in frames]))
+    mesh = orient_up(mesh)
+    navmap = compute_navmap(mesh, config)
+    check_scan_floor(navmap)
     if texture_size > 0:
         mesh, report = bake_vertex_colours(mesh, texture_size, lit_colours_table())
     else:
         report = BakeReport(False, "texture baking off (--texture-size 0): the scan renders grey")
-    scene = trimesh.Scene(mesh)
-    source = {"kind": "scan", "path": str(Path(scan_dir).resolve()), "frames": len(frames), "voxel": voxel}
-    source["texture"] = report.to_dict()
+    source = {"kind": "scan", "path": str(Path(scan_dir).resolve()), "format": fmt, "frames": len(frames)}
+    source.update(voxel=voxel, levelling=levelling.to_dict(), texture=report.to_dict())
+    notes = [n for n in [colour_note(frames)] if n]
+    if notes:
+        source["notes"] = notes
     source.update(extra_source or {})
     return write_bundle(
-        name, scene, source, data_root=data_root, config=config, overwrite=overwrite, extra={"up": "z", "scale": 1.0}
+        name,
+        trimesh.Scene(mesh),
+        source,
+        data_root=data_root,
+        config=config,
+        overwrite=overwrite,
+        extra={"up": "z", "scale": 1.0},
+        navmap=navmap,
     )
 
 

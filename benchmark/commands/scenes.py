@@ -57,13 +57,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(func=cmd_scan)
 
-    f = verbs.add_parser("fuse", parents=[late], help="fuse a COLMAP RGB-D folder (sparse/, images/, depth/)")
-    f.add_argument("colmap_dir")
-    f.add_argument("--name", required=True)
-    f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
-    f.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
-    f.add_argument("--overwrite", action="store_true")
-    f.set_defaults(func=cmd_fuse)
+    add_fuse_parser(verbs, late)
 
     sh = verbs.add_parser("show", parents=[late], help="top-down PNG of a scene's navigable map")
     sh.add_argument("name")
@@ -94,6 +88,40 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     ls = verbs.add_parser("list", parents=[late], help="table of scene bundles")
     ls.set_defaults(func=cmd_list)
+
+
+def add_fuse_parser(verbs: argparse._SubParsersAction, late: argparse.ArgumentParser) -> None:
+    """``scenes fuse DIR``: an RGB-D sequence in any known format (detected, or --format) into a levelled bundle."""
+    from scene_import.level import UP_AXES
+    from scene_import.sequences import SEQUENCE_FORMATS
+
+    f = verbs.add_parser(
+        "fuse", parents=[late], help="fuse an RGB-D sequence (COLMAP, TUM, 7-Scenes, Redwood, poses.txt) into a twin"
+    )
+    f.add_argument("scan_dir", metavar="DIR", help="the sequence's folder")
+    f.add_argument("--name", required=True)
+    f.add_argument(
+        "--format", default=None, choices=SEQUENCE_FORMATS.names(), help="the sequence's format (default: detected)"
+    )
+    f.add_argument("--intrinsics", default=None, metavar="FILE", help="camera intrinsics (JSON, YAML or 3x3 text)")
+    for k in ("fx", "fy", "cx", "cy"):
+        f.add_argument(f"--{k}", type=positive_float, default=None, help=f"intrinsic {k} in pixels (all four)")
+    f.add_argument(
+        "--depth-scale", type=positive_float, default=None, help="depth units per metre (default: the format's)"
+    )
+    f.add_argument(
+        "--every", type=positive_int, default=None, help="keep every N-th frame (default: keyframes by motion)"
+    )
+    f.add_argument(
+        "--up",
+        default="auto",
+        choices=["auto", *UP_AXES],
+        help="the scan's up axis (default auto: level it on its floor plane)",
+    )
+    f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
+    f.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
+    f.add_argument("--overwrite", action="store_true")
+    f.set_defaults(func=cmd_fuse)
 
 
 def describe(bundle: SceneBundle) -> str:
@@ -162,14 +190,39 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 def cmd_fuse(args: argparse.Namespace) -> int:
     from scene_import.scan import fuse_scan
+    from scene_import.sequences import ReadOptions
 
-    folder = Path(args.colmap_dir)
+    folder = Path(args.scan_dir)
     if not folder.is_dir():
-        raise AstarNavError(f"COLMAP folder not found: {folder}")
+        raise AstarNavError(f"scan folder not found: {folder}")
     guard_overwrite(args, args.name)
-    bundle = fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite, texture_size=args.texture_size)
+    options = ReadOptions(
+        intrinsics=Path(args.intrinsics) if args.intrinsics else None,
+        fx=args.fx,
+        fy=args.fy,
+        cx=args.cx,
+        cy=args.cy,
+        depth_scale=args.depth_scale,
+        every=args.every,
+    )
+    bundle = fuse_scan(
+        folder,
+        args.name,
+        args.data_root,
+        args.voxel,
+        args.overwrite,
+        texture_size=args.texture_size,
+        fmt=args.format,
+        options=options,
+        up=args.up,
+    )
+    src = bundle.meta["source"]
+    lev = src["levelling"]
+    print(f"read {src['frames']} {src['format']} frames; levelled: {lev['method']} (tilt {lev['tilt_deg']:.1f} deg)")
+    for note in src.get("notes", []):
+        print(f"note: {note}")
     print(describe(bundle))
-    print(f"colour: {bundle.meta['source']['texture']['message']}")
+    print(f"colour: {src['texture']['message']}")
     return 0
 
 
