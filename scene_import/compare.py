@@ -1,4 +1,5 @@
-"""How close one bundle's RGB views are to another's (a scanned twin against its original) at the same poses."""
+"""How close one bundle is to another (a scanned twin against its original): free cells, and RGB views at the
+same poses."""
 
 from __future__ import annotations
 
@@ -24,6 +25,13 @@ class ViewComparison:
         """Mean absolute error per pixel and channel (0-255) of ``name``'s views against the reference's."""
         diffs = [np.abs(a.astype(np.float64) - b) for a, b in zip(self.reference, self.others[name], strict=True)]
         return float(np.mean(diffs))
+
+
+def free_cell_agreement(reference: SceneBundle, other: SceneBundle) -> float:
+    """Share of the reference's free cells (their centres) that are free in ``other`` too (a twin against its
+    original: 1.0 where the twin keeps all of the original's navigable floor)."""
+    free_xy = reference.navmap.cell_to_world(np.argwhere(reference.navmap.free))
+    return float(other.navmap.is_free(free_xy).mean())
 
 
 def comparison_poses(

@@ -22,7 +22,7 @@ SAMPLE_POINTS = 30000
 PLANE_DISTANCE = 0.03  # metres: RANSAC inlier band
 MAX_PLANES = 6
 MIN_PLANE_SHARE = 0.04  # a plane holds at least this share of the sample
-HINT_CONE_DEG = 30.0  # a floor normal within this of the cameras' up
+HINT_CONE_DEG = 45.0  # a floor normal within this of the cameras' mean up (biased where they look down)
 PARALLEL_DEG = 15.0
 
 
