@@ -151,3 +151,13 @@ def cameras_up(poses: list[np.ndarray]) -> np.ndarray | None:
     if not poses:
         return None
     return -np.mean([p[:3, 1] for p in poses], axis=0)
+
+
+def level_scene(scene: trimesh.Scene) -> tuple[trimesh.Scene, Levelling]:
+    """A copy of an imported scene levelled on its floor plane (no cameras: the most common plane normal)."""
+    from .bundle import as_mesh
+
+    levelling = level_transform(as_mesh(scene))
+    levelled = scene.copy()
+    levelled.apply_transform(levelling.transform)
+    return levelled, levelling

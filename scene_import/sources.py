@@ -69,9 +69,9 @@ def missing_textures(path: Path) -> list[str]:
 
 
 def to_z_up(scene: trimesh.Scene, up: str, scale: float) -> trimesh.Scene:
-    """Turn a y-up scene z-up (SAPIEN does not) and scale it to meters."""
-    if up not in ("y", "z"):
-        raise SceneError(f"--up must be 'y' or 'z', not {up!r}")
+    """Turn a y-up scene z-up (SAPIEN does not; ``auto``: level it on its floor plane) and scale it to meters."""
+    if up not in ("y", "z", "auto"):
+        raise SceneError(f"--up must be 'y', 'z' or 'auto', not {up!r}")
     if not np.isfinite(scale) or not (1e-4 <= scale <= 1e4):
         raise SceneError(f"--scale {scale} is absurd (allowed: 1e-4 to 1e4)")
     transform = np.diag([scale, scale, scale, 1.0])
@@ -79,6 +79,10 @@ def to_z_up(scene: trimesh.Scene, up: str, scale: float) -> trimesh.Scene:
         transform = transform @ Y_UP_TO_Z_UP
     scene = scene.copy()
     scene.apply_transform(transform)
+    if up == "auto":
+        from .level import level_scene
+
+        scene = level_scene(scene)[0]
     return scene
 
 

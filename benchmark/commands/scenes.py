@@ -38,7 +38,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     i = verbs.add_parser("import", parents=[late], help="import a .glb/.gltf/.obj/.ply mesh")
     i.add_argument("mesh")
     i.add_argument("--name", required=True)
-    i.add_argument("--up", default="z", choices=["y", "z"], help="the mesh's up axis (habitat/glTF: y)")
+    i.add_argument(
+        "--up",
+        default="z",
+        choices=["y", "z", "auto"],
+        help="the mesh's up axis (habitat/glTF: y; auto: level it on its floor plane)",
+    )
     i.add_argument("--scale", type=float, default=1.0, help="factor to meters")
     i.add_argument("--overwrite", action="store_true")
     i.add_argument(
