@@ -213,10 +213,12 @@ def scan_bundle(
     overwrite: bool = False,
     texture_size: int = TEXTURE_SIZE,
     voxel: float = 0.03,
+    fmt: str = "colmap",
 ) -> SceneBundle:
-    """A scanned twin: render sweeps of ``bundle``, write the COLMAP model beside it, fuse it into a new bundle."""
+    """A scanned twin: render sweeps of ``bundle``, write them beside it as a ``fmt`` sequence (default a COLMAP
+    model), fuse that into a new bundle."""
     name = name or f"{bundle.name}-scan"
-    scan_dir = write_scan(bundle, bundle.path / "scan", width, height, spacing, overwrite=True)
+    scan_dir = write_scan(bundle, bundle.path / "scan", width, height, spacing, overwrite=True, fmt=fmt)
     return fuse_scan(
         scan_dir,
         name,
@@ -225,4 +227,5 @@ def scan_bundle(
         overwrite=overwrite,
         extra_source={"twin_of": bundle.name},
         texture_size=texture_size,
+        fmt=fmt,
     )

@@ -13,6 +13,7 @@ from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.protection import check_scene_replaceable
 from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir, sha256_file
 from scene_import.families import build_family_scene, scene_family_names
+from scene_import.sequences.writers import WRITERS
 from scene_import.texture import TEXTURE_SIZE
 
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
@@ -59,6 +60,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     s.add_argument("--resolution", type=positive_int, default=128, help="scan image size in pixels")
     s.add_argument("--spacing", type=positive_float, default=1.2, help="meters between sweep positions")
     s.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
+    s.add_argument(
+        "--format",
+        default="colmap",
+        choices=list(WRITERS),
+        help="the sequence format the sweeps are written in (default colmap)",
+    )
     s.add_argument("--overwrite", action="store_true")
     s.set_defaults(func=cmd_scan)
 
@@ -186,8 +193,9 @@ def cmd_scan(args: argparse.Namespace) -> int:
         args.spacing,
         args.overwrite,
         args.texture_size,
+        fmt=args.format,
     )
-    print(f"COLMAP model and RGB-D frames: {src.path / 'scan'}")
+    print(f"RGB-D frames ({args.format}): {src.path / 'scan'}")
     print(describe(twin))
     print(f"colour: {twin.meta['source']['texture']['message']}")
     return 0

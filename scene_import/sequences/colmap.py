@@ -75,7 +75,8 @@ def read_colmap(folder: Path, options: ReadOptions) -> list[Frame]:
 
 
 def is_colmap(folder: Path) -> bool:
-    return model_dir(folder) is not None
+    """A model, or a ``sparse/`` folder (whose missing model the reader then names)."""
+    return model_dir(folder) is not None or (folder / "sparse").is_dir()
 
 
 register_format(
