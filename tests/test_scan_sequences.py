@@ -3,6 +3,7 @@ bad input (missing or mismatched frames, unreadable pose lines, unknown depth sc
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -179,6 +180,7 @@ def test_a_scan_of_too_little_floor_is_refused_with_the_area(scan_frames, tmp_pa
     argv = ["scenes", "fuse", str(folder), "--name", "patch", "--texture-size", "0", "--data-root", str(root)]
     assert cli_main(argv) == 2
     err = capsys.readouterr().err
-    assert "too little floor to navigate: its largest navigable area is" in err and "needs 2 m^2" in err
+    found = re.search(r"too little floor to navigate: its largest navigable area is (\d+\.\d+) m\^2", err)
+    assert found and 0.0 < float(found.group(1)) < 2.0 and "a scan needs 2 m^2" in err, err
     assert not (root / "scenes" / "patch").exists()
     shutil.rmtree(folder)
