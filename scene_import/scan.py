@@ -193,13 +193,23 @@ def fuse_scan(
     config: NavMapConfig = NavMapConfig(),
     extra_source: dict | None = None,
     texture_size: int = TEXTURE_SIZE,
+    estimate_poses: str | None = None,
 ) -> SceneBundle:
     """Fuse a COLMAP RGB-D folder into a mesh, bake its vertex colours into a texture (``texture_size`` 0:
-    no texture) and write it as a bundle (source kind ``scan``; ``source.texture`` says what was baked)."""
+    no texture) and write it as a bundle (source kind ``scan``; ``source.texture`` says what was baked).
+    ``estimate_poses`` (``odometry`` or ``sfm``): the folder has frames without poses; estimate them."""
     check_name(name)
     if not (isinstance(voxel, (int, float)) and math.isfinite(voxel) and voxel > 0):
         raise SceneError(f"TSDF voxel size {voxel!r}: must be a positive number of meters (e.g. 0.03)")
-    frames = read_posed_frames(scan_dir)
+    if estimate_poses:
+        from .pose_estimation import estimated_frames
+
+        frames, extra_source = (
+            estimated_frames(scan_dir, estimate_poses),
+            {**(extra_source or {}), "poses": estimate_poses},
+        )
+    else:
+        frames = read_posed_frames(scan_dir)
     mesh = fuse_tsdf(frames, voxel)
     if texture_size > 0:
         mesh, report = bake_vertex_colours(mesh, texture_size, lit_colours_table())

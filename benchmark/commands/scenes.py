@@ -13,8 +13,12 @@ from benchmark.validate import new_output_file, positive_float, positive_int
 from leaderboard.protection import check_scene_replaceable
 from scene_import import SceneBundle, import_mesh, list_scene_names, scenes_dir, sha256_file
 from scene_import.families import build_family_scene, scene_family_names
+from scene_import.pose_estimation import DEFAULT_METHOD, METHODS
 from scene_import.texture import TEXTURE_SIZE
 
+POSES_HELP = (
+    f"the folder's frames have no poses (rgb/, depth/ in mm, intrinsics.json): estimate them ({DEFAULT_METHOD})"
+)
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
 
 
@@ -62,6 +66,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     f.add_argument("--name", required=True)
     f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
     f.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
+    f.add_argument("--estimate-poses", nargs="?", const=DEFAULT_METHOD, choices=METHODS, help=POSES_HELP)
     f.add_argument("--overwrite", action="store_true")
     f.set_defaults(func=cmd_fuse)
 
@@ -167,7 +172,15 @@ def cmd_fuse(args: argparse.Namespace) -> int:
     if not folder.is_dir():
         raise AstarNavError(f"COLMAP folder not found: {folder}")
     guard_overwrite(args, args.name)
-    bundle = fuse_scan(folder, args.name, args.data_root, args.voxel, args.overwrite, texture_size=args.texture_size)
+    bundle = fuse_scan(
+        folder,
+        args.name,
+        args.data_root,
+        args.voxel,
+        args.overwrite,
+        texture_size=args.texture_size,
+        estimate_poses=args.estimate_poses,
+    )
     print(describe(bundle))
     print(f"colour: {bundle.meta['source']['texture']['message']}")
     return 0
