@@ -156,3 +156,22 @@ def estimated_frames(folder: Path, method: str = DEFAULT_METHOD) -> list[dict]:
     result = estimate_poses(read_unposed_frames(folder), method)
     print(f"poses ({method}): {result.registered} of {result.total} frames registered")
     return result.frames
+
+
+def pose_estimator(method: str = DEFAULT_METHOD, level: bool = False):
+    """A ``Callable[[list[Frame]], list[Frame]]`` for the sequence readers' ``fuse_scan(estimate_poses=...)`` hook:
+    it sets each ``Frame.pose`` (camera-to-world) that ``method`` registers and leaves the others None
+    (the fuse levels the scan itself, hence ``level`` False)."""
+
+    def estimate(frames: list) -> list:
+        fields = ("width", "height", "color", "depth", "depth_scale")
+        as_dicts = [dict({k: getattr(f, k) for k in fields}, K=np.asarray(f.K), index=i) for i, f in enumerate(frames)]
+        result = estimate_poses(as_dicts, method, level)
+        for f in frames:
+            f.pose = None
+        for d in result.frames:
+            frames[d["index"]].pose = np.linalg.inv(d["extrinsic"])
+        print(f"poses ({method}): {result.registered} of {result.total} frames registered")
+        return frames
+
+    return estimate
