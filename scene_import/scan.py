@@ -204,10 +204,8 @@ def fuse_scan(
     if estimate_poses:
         from .pose_estimation import estimated_frames
 
-        frames, extra_source = (
-            estimated_frames(scan_dir, estimate_poses),
-            {**(extra_source or {}), "poses": estimate_poses},
-        )
+        frames = estimated_frames(scan_dir, estimate_poses)
+        extra_source = {**(extra_source or {}), "poses": f"estimated ({estimate_poses})"}
     else:
         frames = read_posed_frames(scan_dir)
     mesh = fuse_tsdf(frames, voxel)
