@@ -17,6 +17,14 @@ def camera_centres(extrinsics: list[np.ndarray]) -> np.ndarray:
     return np.array([-e[:3, :3].T @ e[:3, 3] for e in extrinsics])
 
 
+def axis_points(extrinsics: list[np.ndarray]) -> np.ndarray:
+    """Each camera's centre and the points 1 m along its optical and image-down axes (3N, 3): aligning these
+    fixes the rotation about a straight walk, which the centres alone leave free."""
+    centres = camera_centres(extrinsics)
+    axes = [centres + np.array([e[k, :3] for e in extrinsics]) for k in (2, 1)]
+    return np.concatenate([centres, *axes])
+
+
 def rigid_alignment(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The 4x4 rotation + translation (no scale) taking points ``source`` (N, 3) closest to ``target``
     in least squares (Umeyama 1991 with the scale fixed to 1)."""
@@ -94,7 +102,8 @@ def score_method(original: SceneBundle, frames: list[dict], truth: list[np.ndarr
         posed, extrinsics = result.frames, [f["extrinsic"] for f in result.frames]
     index = {str(f["color"]): i for i, f in enumerate(frames)}
     matched = [truth[index[str(f["color"])]] for f in posed]
-    ate, align = ate_rmse(extrinsics, matched)
+    ate, _ = ate_rmse(extrinsics, matched)
+    align = rigid_alignment(axis_points(extrinsics), axis_points(matched))  # a straight walk leaves roll free
     aligned = moved_extrinsics(extrinsics, align)
     twin = compute_navmap(fuse_tsdf([dict(f, extrinsic=e) for f, e in zip(posed, aligned, strict=True)]))
     seen = observed_cells(original.navmap, frames, truth)
