@@ -14,10 +14,14 @@ from leaderboard.protection import check_scene_replaceable
 from scene_import import SceneBundle, list_scene_names, scenes_dir, sha256_file
 from scene_import.families import build_family_scene, scene_family_names
 from scene_import.importers import ImportOptions, import_scene, source_kind
+from scene_import.pose_estimation import DEFAULT_METHOD, METHODS
 from scene_import.sequences.writers import WRITERS
 from scene_import.sources import reimport_source
 from scene_import.texture import COLOURS, TEXTURE_SIZE
 
+POSES_HELP = (
+    f"the folder's frames have no poses (rgb/, depth/ in mm, intrinsics.json): estimate them ({DEFAULT_METHOD})"
+)
 TEXTURE_HELP = f"texels per side of the texture the scan's colours are baked into (default {TEXTURE_SIZE}; 0: none)"
 IMPORT_TEXTURE_HELP = (
     f"texels per side of the texture a mesh's vertex colours are baked into (default {TEXTURE_SIZE}; 0: none, "
@@ -155,6 +159,7 @@ def add_fuse_parser(verbs: argparse._SubParsersAction, late: argparse.ArgumentPa
     )
     f.add_argument("--voxel", type=positive_float, default=0.03, help="TSDF voxel size in meters")
     f.add_argument("--texture-size", type=int, default=TEXTURE_SIZE, metavar="PX", help=TEXTURE_HELP)
+    f.add_argument("--estimate-poses", nargs="?", const=DEFAULT_METHOD, choices=METHODS, help=POSES_HELP)
     f.add_argument("--overwrite", action="store_true")
     f.set_defaults(func=cmd_fuse)
 
@@ -223,6 +228,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 
 def cmd_fuse(args: argparse.Namespace) -> int:
+    from scene_import.pose_estimation import pose_estimator
     from scene_import.scan import fuse_scan
     from scene_import.sequences import ReadOptions
 
@@ -238,6 +244,7 @@ def cmd_fuse(args: argparse.Namespace) -> int:
         cy=args.cy,
         depth_scale=args.depth_scale,
         every=args.every,
+        require_poses=not args.estimate_poses,
     )
     bundle = fuse_scan(
         folder,
@@ -249,6 +256,7 @@ def cmd_fuse(args: argparse.Namespace) -> int:
         fmt=args.format,
         options=options,
         up=args.up,
+        estimate_poses=pose_estimator(args.estimate_poses) if args.estimate_poses else None,
     )
     src = bundle.meta["source"]
     lev = src["levelling"]
