@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .bundle import SceneBundle
 from .navmap import NavMap, compute_navmap
+from .sequences.frame import Frame
 
 
 def camera_centres(extrinsics: list[np.ndarray]) -> np.ndarray:
@@ -86,6 +88,14 @@ class PoseScore:
     seconds: float
 
 
+def as_frame(frame: dict, extrinsic: np.ndarray) -> Frame:
+    """An unposed frame dict (``pose_estimation.read_unposed_frames``) as the sequence readers' ``Frame``, posed."""
+    fields = ("width", "height", "color", "depth", "depth_scale")
+    return Frame(
+        Path(frame["color"]).stem, **{k: frame[k] for k in fields}, K=frame["K"], pose=np.linalg.inv(extrinsic)
+    )
+
+
 def score_method(original: SceneBundle, frames: list[dict], truth: list[np.ndarray], method: str) -> PoseScore:
     """Estimate ``frames``' poses by ``method`` (``truth`` to score the true poses themselves), then measure
     the ATE and fuse a twin (TSDF, as ``scenes fuse`` does) in the true world (the ATE's rigid alignment) to
@@ -105,7 +115,7 @@ def score_method(original: SceneBundle, frames: list[dict], truth: list[np.ndarr
     ate, _ = ate_rmse(extrinsics, matched)
     align = rigid_alignment(axis_points(extrinsics), axis_points(matched))  # a straight walk leaves roll free
     aligned = moved_extrinsics(extrinsics, align)
-    twin = compute_navmap(fuse_tsdf([dict(f, extrinsic=e) for f, e in zip(posed, aligned, strict=True)]))
+    twin = compute_navmap(fuse_tsdf([as_frame(f, e) for f, e in zip(posed, aligned, strict=True)]))
     seen = observed_cells(original.navmap, frames, truth)
     agreement = free_cell_agreement(original.navmap, twin, seen)
     return PoseScore(method, len(frames), len(posed), ate, agreement, seconds)

@@ -201,7 +201,9 @@ def cmd_import(args: argparse.Namespace) -> int:
     if missing:
         print(f"warning: imported without the missing texture file(s) {', '.join(missing)}", file=sys.stderr)
     print(describe(bundle))
-    print(f"colour: {bundle.meta['source']['texture']['message']}")
+    texture = bundle.meta["source"].get("texture")  # meshes only: maps and worlds carry their own textures
+    if texture:
+        print(f"colour: {texture['message']}")
     return 0
 
 
