@@ -148,3 +148,23 @@ def test_unsupported_geometry_is_named(tmp_path):
     )
     with pytest.raises(SceneError, match=r"lab.world line 18: <heightmap> geometry is not supported"):
         import_sdf_world(world, "h", [tmp_path / "models"], data_root=tmp_path / "data")
+
+
+@pytest.mark.slow
+def test_a_world_bundle_trains_and_is_ranked_on_its_added_benchmark(lab):
+    """The flow on a user's own scene: ``leaderboard add`` on the world, then ``benchmark run --scene`` trains there
+    (smoke) and is ranked on that benchmark beside the random and A* oracle baselines."""
+    import json
+
+    from leaderboard import Store, leaderboard
+
+    _, root, _ = lab
+    data = ["--data-root", str(root)]
+    assert cli_main(["leaderboard", "add", "lab-v1", "--scene", "lab", "--episodes", "3", *data]) == 0
+    assert cli_main(["run", "--scene", "lab", "--preset", "smoke", "--budget", "512", *data]) == 0
+    run_dir = next((root / "runs").glob("*lab*"))
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["train"]["steps"] >= 512 and metrics["leaderboard"]["benchmark"] == "lab-v1"
+    with Store.open(root) as store:
+        kinds = {e.kind for e in leaderboard(store, "lab-v1")}
+    assert {"policy", "random", "oracle"} <= kinds, kinds
