@@ -51,7 +51,10 @@ def check_options(kind: str, opts: ImportOptions) -> None:
     wrong = [flag for flag, on in given.items() if on and flag not in applies]
     if wrong:
         what = {"map": "a ROS map (.yaml)", "world": "a Gazebo world (.sdf/.world)", "mesh": "a mesh file"}[kind]
-        raise SceneError(f"{', '.join(wrong)} do(es) not apply to {what}: leave it out")
+        verb = "does" if len(wrong) == 1 else "do"
+        raise SceneError(
+            f"{', '.join(wrong)} {verb} not apply to {what}: leave {'it' if len(wrong) == 1 else 'them'} out"
+        )
 
 
 def import_scene(
