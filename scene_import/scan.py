@@ -8,7 +8,7 @@ A COLMAP scan folder holds ``sparse/`` (a pycolmap text model: cameras, posed im
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -48,20 +48,28 @@ def scan_viewpoints(
     return poses
 
 
-def render_scan(
-    bundle: SceneBundle, width: int = 128, height: int = 128, spacing: float = 1.2
+def render_viewpoints(
+    bundle: SceneBundle, viewpoints: Iterable[tuple[np.ndarray, float, float]], width: int = 128, height: int = 128
 ) -> Iterator[RenderedFrame]:
-    """RGB-D sweeps of ``bundle`` rendered with SAPIEN, one frame at a time (depth 0 beyond range or sky)."""
+    """Frames of ``bundle`` from (xy, yaw, pitch) viewpoints rendered with SAPIEN, one at a time (depth 0 beyond
+    range or sky; pose camera-to-world)."""
     from .sapien_scene import BundleViewer
 
     viewer = BundleViewer(bundle, width, height)
     cam = viewer.camera
     K = cam.intrinsic()
-    for xy, yaw, pitch in scan_viewpoints(bundle, spacing):
+    for xy, yaw, pitch in viewpoints:
         frame = viewer.view(xy, yaw, pitch)
         depth = frame.depth[..., 0].astype(np.float64)
         depth[depth >= cam.max_depth - 1e-3] = 0.0
         yield RenderedFrame(frame.rgb, depth, K, np.linalg.inv(cam.extrinsic_cv()))
+
+
+def render_scan(
+    bundle: SceneBundle, width: int = 128, height: int = 128, spacing: float = 1.2
+) -> Iterator[RenderedFrame]:
+    """RGB-D sweeps of ``bundle`` rendered with SAPIEN, one frame at a time (depth 0 beyond range or sky)."""
+    return render_viewpoints(bundle, scan_viewpoints(bundle, spacing), width, height)
 
 
 def write_scan(

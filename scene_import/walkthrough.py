@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 from scipy.ndimage import gaussian_filter1d
 from tqdm import tqdm
 
@@ -73,24 +72,20 @@ def write_walkthrough(
     """Render a walk through ``bundle`` into ``out_dir`` (atomically); return the true extrinsics per frame."""
     import open3d as o3d
 
-    from .sapien_scene import BundleViewer
+    from .scan import render_viewpoints
+    from .sequences.writers import save_depth, save_rgb
 
-    viewer = BundleViewer(bundle, width, height)
-    cam = viewer.camera
-    K = cam.intrinsic()
     extrinsics = []
     with atomic_dir(Path(out_dir), "scan", overwrite=overwrite) as tmp:
         (tmp / "rgb").mkdir()
         (tmp / "depth").mkdir()
         poses = walk_poses(walk_path(bundle, stops), frames, step)
-        for i, pose in enumerate(tqdm(poses, desc="walk-through: rendering", unit="frame")):
-            frame = viewer.view(pose.xy, pose.yaw, pose.pitch)
-            name = f"{i:05d}.png"
-            Image.fromarray(frame.rgb).save(tmp / "rgb" / name)
-            depth = frame.depth[..., 0].astype(np.float64)
-            depth[depth >= cam.max_depth - 1e-3] = 0.0
-            Image.fromarray((depth * DEPTH_SCALE).round().astype(np.uint16)).save(tmp / "depth" / name)
-            extrinsics.append(cam.extrinsic_cv())
+        views = render_viewpoints(bundle, ((p.xy, p.yaw, p.pitch) for p in poses), width, height)
+        for i, frame in enumerate(tqdm(views, total=len(poses), desc="walk-through: rendering", unit="frame")):
+            save_rgb(tmp / "rgb" / f"{i:05d}.png", frame.rgb)
+            save_depth(tmp / "depth" / f"{i:05d}.png", frame.depth, DEPTH_SCALE)
+            extrinsics.append(np.linalg.inv(frame.pose))
+            K = frame.K
         intr = o3d.camera.PinholeCameraIntrinsic(width, height, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
         o3d.io.write_pinhole_camera_intrinsic(str(tmp / "intrinsics.json"), intr)
     return extrinsics

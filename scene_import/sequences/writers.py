@@ -55,6 +55,22 @@ def intrinsics_dict(K: np.ndarray, width: int, height: int) -> dict:
     return {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "width": width, "height": height}
 
 
+def write_image_folders(
+    frames: Iterable[RenderedFrame], out: Path, color_dir: str, digits: int, color_scale: int
+) -> tuple[list[np.ndarray], np.ndarray, tuple[int, int]]:
+    """Each frame's RGB into ``out/color_dir`` and its depth (mm) into ``out/depth``, named by index with ``digits``
+    digits; returns the poses, the last K and the depth size (h, w)."""
+    (out / color_dir).mkdir()
+    (out / "depth").mkdir()
+    poses = []
+    for i, f in enumerate(frames):
+        save_rgb(out / color_dir / f"{i:0{digits}d}.png", f.rgb, color_scale)
+        save_depth(out / "depth" / f"{i:0{digits}d}.png", f.depth, 1000.0)
+        poses.append(f.pose)
+        K, size = f.K, f.depth.shape
+    return poses, K, size
+
+
 def write_tum(frames: Iterator[RenderedFrame], out: Path, color_scale: int) -> None:
     """``rgb/`` and ``depth/`` named by timestamp, rgb.txt / depth.txt / groundtruth.txt (stamps a few ms apart,
     as a real sensor's are), camera.yaml; depth at 5000 units per metre."""
@@ -92,15 +108,8 @@ def write_seven_scenes(frames: Iterator[RenderedFrame], out: Path, color_scale: 
 
 def write_redwood(frames: Iterator[RenderedFrame], out: Path, color_scale: int) -> None:
     """``color/`` and ``depth/`` (mm), ``trajectory.log`` and open3d's ``camera_intrinsic.json``."""
-    (out / "color").mkdir()
-    (out / "depth").mkdir()
-    blocks = []
-    for i, f in enumerate(frames):
-        save_rgb(out / "color" / f"{i:06d}.png", f.rgb, color_scale)
-        save_depth(out / "depth" / f"{i:06d}.png", f.depth, 1000.0)
-        blocks.append((i, f.pose))
-        K, (h, w) = f.K, f.depth.shape
-    log = "".join(f"{i} {i} {len(blocks)}\n" + matrix_text(pose) for i, pose in blocks)
+    poses, K, (h, w) = write_image_folders(frames, out, "color", 6, color_scale)
+    log = "".join(f"{i} {i} {len(poses)}\n" + matrix_text(pose) for i, pose in enumerate(poses))
     (out / "trajectory.log").write_text(log)
     intrinsic = {"width": w, "height": h, "intrinsic_matrix": K.T.reshape(-1).tolist()}  # column-major
     (out / "camera_intrinsic.json").write_text(json.dumps(intrinsic, indent=1))
@@ -108,14 +117,8 @@ def write_redwood(frames: Iterator[RenderedFrame], out: Path, color_scale: int) 
 
 def write_plain(frames: Iterator[RenderedFrame], out: Path, color_scale: int) -> None:
     """``rgb/`` and ``depth/`` (mm), ``poses.txt`` (a flattened 4x4 a line), ``intrinsics.json`` of the colour."""
-    (out / "rgb").mkdir()
-    (out / "depth").mkdir()
-    lines = []
-    for i, f in enumerate(frames):
-        save_rgb(out / "rgb" / f"{i:05d}.png", f.rgb, color_scale)
-        save_depth(out / "depth" / f"{i:05d}.png", f.depth, 1000.0)
-        lines.append(" ".join(f"{v:.9g}" for v in f.pose.reshape(-1)))
-        K, (h, w) = f.K, f.depth.shape
+    poses, K, (h, w) = write_image_folders(frames, out, "rgb", 5, color_scale)
+    lines = [" ".join(f"{v:.9g}" for v in pose.reshape(-1)) for pose in poses]
     (out / "poses.txt").write_text("\n".join(lines) + "\n")
     colour_K = np.diag([color_scale, color_scale, 1.0]) @ K
     (out / "intrinsics.json").write_text(json.dumps(intrinsics_dict(colour_K, w * color_scale, h * color_scale)))
