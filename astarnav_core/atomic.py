@@ -26,6 +26,7 @@ FOLDER_KINDS = {
     "artifacts": "submission artifacts",
     "report-figures": "figures of a results report (benchmark report)",
     "study": "study",
+    "study-archive": "study archive",
     "run": "run",
 }
 # A marker written before kinds existed holds no kind: the folder's kind is read from the file its writer puts

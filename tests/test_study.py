@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import math
 import os
@@ -17,6 +18,7 @@ import pytest
 
 from benchmark.cli import main as cli_main
 from benchmark.study import StudyError, parse_curricula, parse_seeds, resolve_spec
+from benchmark.study.archive import portable
 from benchmark.study.spec import save_spec
 from benchmark.study.stats import episodes_to_success, paired_difference, t_interval
 from curricula import make_curriculum, waypoints_at_test
@@ -47,6 +49,19 @@ def test_cli_refuses_bad_jobs_and_bad_lists_before_anything_is_written(tmp_path,
     assert cli_main(["study", "s", "--seeds", "x", *root]) == 2
     assert "seeds are integers" in capsys.readouterr().err
     assert not (tmp_path / "studies").exists()
+
+
+def test_an_archive_that_is_not_one_is_refused_and_left_as_it_was(tmp_path, capsys):
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "mine.txt").write_text("mine")
+    (tmp_path / "file").write_text("a file")
+    for bad, said in ((notes, "did not make"), (tmp_path / "file", "is not a folder")):
+        argv = ["study", "tiny", "--archive", str(bad), "--data-root", str(tmp_path / "data")]
+        assert cli_main(argv) == 2
+        assert said in capsys.readouterr().err
+    assert (notes / "mine.txt").read_text() == "mine" and sorted(p.name for p in notes.iterdir()) == ["mine.txt"]
+    assert not (tmp_path / "data").exists()
 
 
 def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path):
@@ -214,7 +229,8 @@ def test_tiny_study_killed_and_resumed_matches_its_runs(tmp_path, capsys):
             proc.kill()
     assert not (runs / names[1] / "metrics.json").exists()
 
-    assert cli_main(_study_argv(root)) == 0
+    archive = tmp_path / "kept"
+    assert cli_main([*_study_argv(root), "--archive", str(archive)]) == 0
     out = capsys.readouterr().out
     assert (runs / names[0] / "metrics.json").stat().st_mtime_ns == first  # reused, not run again
     folder = root / "studies" / "tiny"
@@ -245,6 +261,42 @@ def test_tiny_study_killed_and_resumed_matches_its_runs(tmp_path, capsys):
     assert cli_main([*_study_argv(root)[:2], "--seeds", "3", "--data-root", str(root)]) == 2  # other settings
     assert "--seeds 0,1, not 0,1,2" in capsys.readouterr().err
     assert_reports_a_real_study(root, metrics, tmp_path / "results.md")  # benchmark report on this study
+    assert_archive_continues_the_study(root, archive, names, tmp_path / "other-machine", capsys)
+
+
+def _board(root: Path) -> dict[str, tuple[str, list[float]]]:
+    """Each entry's checkpoint sha256 and per-episode SPL, by name."""
+    from leaderboard import Store
+
+    with Store.open(root) as store:
+        return {
+            s["name"]: (s["checkpoint_sha256"], [e["spl"] for e in store.episodes(s["id"])])
+            for s in store.submissions()
+        }
+
+
+def assert_archive_continues_the_study(
+    root: Path, archive: Path, names: list[str], root2: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """The archive names no machine path, and a new data root given only it restores the whole study: the same
+    runs, the same leaderboard entries, the same table, and nothing trained again."""
+    for path in [p for p in archive.rglob("*") if p.is_file()]:
+        data = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
+        assert str(root).encode() not in data, f"{path} names the data root"
+    assert not list(archive.rglob("*.pt")), "no checkpoint kept for rows no transfer run starts from"
+    assert cli_main(["study", "tiny", "--archive", str(archive), "--data-root", str(root2)]) == 0  # no settings
+    out = capsys.readouterr().out
+    assert "0 to resume, 0 to start" in out and out.count("restored run ") == len(names)
+    for n in names:
+        a, b = (portable(json.loads((r / "runs" / n / "metrics.json").read_text()), r) for r in (root, root2))
+        assert a == b, n
+        assert (root2 / "runs" / n / "history.csv").read_bytes() == (root / "runs" / n / "history.csv").read_bytes()
+    old, new = _board(root), _board(root2)
+    assert {n: old[n] for n in names} == {n: new[n] for n in names}
+    table = (root / "studies/tiny/table.md").read_text().replace(str(root), str(root2))
+    assert (root2 / "studies/tiny/table.md").read_text() == table
+    assert cli_main(["study", "other", "--archive", str(archive), "--data-root", str(root2)]) == 2
+    assert "holds study 'tiny', not 'other'" in capsys.readouterr().err
 
 
 def test_a_study_on_cuda_is_refused_without_a_gpu_and_spreads_its_runs_over_the_gpus(tmp_path, capsys, monkeypatch):

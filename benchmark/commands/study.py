@@ -71,6 +71,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         choices=("cpu", "cuda"),
         help="where each run's PPO trains: cpu (default) or cuda (each run on the least busy GPU)",
     )
+    p.add_argument(
+        "--archive",
+        default=None,
+        metavar="DIR",
+        help="keep the finished runs (results, leaderboard entries, VAEs) and the report in DIR, e.g. in git, "
+        "and continue from it on another machine: what DIR holds is restored first (its settings too)",
+    )
     p.add_argument("--report", action="store_true", help="only rewrite the table and figures from finished runs")
     p.set_defaults(func=handle)
 
@@ -78,8 +85,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 def handle(args: argparse.Namespace) -> int:
     from astarnav_core.paths import data_root
     from benchmark.study import resolve_spec, run_study, write_all
+    from benchmark.study.archive import adopt_archived_spec, open_archive, save_report
 
     root = data_root(args.data_root)
+    archive = None
+    if args.archive is not None:
+        archive = open_archive(args.archive)
+        adopt_archived_spec(archive, args.name, root)
     spec = resolve_spec(
         args.name,
         root,
@@ -91,12 +103,16 @@ def handle(args: argparse.Namespace) -> int:
         inputs=args.inputs,
         scene=args.scene,
     )
+    if archive is not None:
+        open_archive(archive, spec)
     if args.report:
         files = write_all(spec, root)
+        if archive is not None:
+            save_report(archive, spec, root)
     else:
         if args.jobs > (os.cpu_count() or 1):
             print(f"warning: --jobs {args.jobs} is more than this machine's {os.cpu_count()} cores")
-        files = run_study(spec, root, args.jobs, device=args.device)["files"]
+        files = run_study(spec, root, args.jobs, device=args.device, archive=archive)["files"]
     print((files["table"]).read_text())
     for key in ("results", "curves", "paths", "html"):
         print(f"{key}: {files[key]}")

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
+from .archive import restore, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
 from .report import best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
@@ -48,9 +50,17 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     return out
 
 
-def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True, device: str = "cpu") -> dict[str, Any]:
+def run_study(
+    spec: StudySpec,
+    root: Path,
+    jobs: int = 1,
+    progress: bool = True,
+    device: str = "cpu",
+    archive: Path | None = None,
+) -> dict[str, Any]:
     """Run every unfinished cell (training on ``device``: cpu, or cuda with each run on the least busy GPU), then
-    write the study's files; returns paths and counts.
+    write the study's files; returns paths and counts. ``archive`` (``--archive``): restore what it holds first,
+    and keep every finished run and the report in it (``benchmark.study.archive``).
 
     Every grid cell is checked before anything starts (a run folder of other settings is refused); finished runs
     are reused, started ones resumed. ``--transfer`` cells run after the grid (TL-SWP starts from its best SWP-10
@@ -66,18 +76,24 @@ def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True,
         gpus = check_cuda()
     else:
         gpus = 0
+    if archive is not None:
+        for line in restore(archive, spec, root):
+            tqdm.write(line)
     grid = [classify(spec, root, c) for c in spec.cells()]
     save_spec(spec, root)
     t0 = time.time()
-    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus)
+    all_cells = [*spec.cells(), *spec.transfer_cells()]
+    keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
+    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
         cells = spec.transfer_cells()
         best = best_run(collect(spec, root), cells[0].init_from)
         phase = [classify(spec, root, c, init=best.run if best and c.init_from else None) for c in cells]
-        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus)
+        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus, keep)
         ran += [c for c in phase if c.status != "done"]
     out = write_all(spec, root)
+    keep()
     if failures:
         raise StudyError(
             f"{len(failures)} of {len(ran)} runs failed (the others are kept; run the study "
@@ -87,9 +103,17 @@ def run_study(spec: StudySpec, root: Path, jobs: int = 1, progress: bool = True,
 
 
 def _run_phase(
-    spec: StudySpec, root: Path, cells: list[RunCell], jobs: int, progress: bool, device: str, gpus: int
+    spec: StudySpec,
+    root: Path,
+    cells: list[RunCell],
+    jobs: int,
+    progress: bool,
+    device: str,
+    gpus: int,
+    keep: Callable[[], None],
 ) -> list[str]:
-    """Prepare the shared inputs of the unfinished cells' scenes, then run them; returns failure messages."""
+    """Prepare the shared inputs of the unfinished cells' scenes, then run them, calling ``keep`` (the
+    archive's update) after each finished run; returns failure messages."""
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(
         f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
@@ -100,6 +124,9 @@ def _run_phase(
         return []
     for scene in dict.fromkeys(c.cell.scene for c in todo):
         prepare_shared(spec, root, next(c.cell for c in todo if c.cell.scene == scene))
-    return execute_cells(
-        spec, todo, root, jobs, on_done=lambda _cell: write_all(spec, root), progress=progress, device=device, gpus=gpus
-    )
+
+    def done(_cell: RunCell) -> None:
+        write_all(spec, root)
+        keep()
+
+    return execute_cells(spec, todo, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus)

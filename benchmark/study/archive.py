@@ -1,0 +1,259 @@
+"""A study's archive: a folder you keep (in git, say) from which another machine continues the study.
+
+A data root lives on one machine; a study of a dozen CPU runs outlives a machine. ``benchmark study NAME
+--archive DIR`` keeps in DIR, after every finished run, what a new machine needs to continue where this one
+stopped, and the study's report as it stands:
+
+    DIR/study.json                      the study's settings
+    DIR/table.md, results.csv, curves.png, paths.png
+    DIR/scenes/<scene>/vae/*.safetensors the VAEs the runs read (restored before the latent cache is rebuilt)
+    DIR/runs/<run>/config.json, metrics.json, history.csv, manifest.json
+    DIR/runs/<run>/board.json.gz        its leaderboard entry: the evaluator's per-episode results and paths
+    DIR/runs/<run>/checkpoints/...      only for a row a transfer run starts from (TL-SWP's SWP-10)
+
+Paths under the data root are written as ``${DATA_ROOT}/...``, so the archive names no machine. On a new data
+root the same command restores first: the VAEs into the rebuilt scenes, the runs' folders and their leaderboard
+entries (as the evaluator recorded them; nothing is evaluated again), then runs only what is left. A VAE or run
+that differs from one the data root already holds is refused, never replaced.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from astarnav_core.atomic import atomic_dir, atomic_file, check_output_dir, mark_folder, write_json
+from astarnav_core.errors import OutputRefused
+from benchmark.rundir import run_path
+from scene_import.pins import sha256_file
+
+from .spec import Cell, StudyError, StudySpec, study_dir
+
+ROOT_TOKEN = "${DATA_ROOT}"
+RUN_JSON = ("config.json", "metrics.json", "manifest.json")
+RUN_FILES = ("history.csv",)
+REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png")
+BOARD_FILE = "board.json.gz"
+
+
+def portable(obj: Any, root: Path) -> Any:
+    """``obj`` with every string that names a path under ``root`` rewritten as ``${DATA_ROOT}/...``."""
+    prefix = str(Path(root).resolve())
+    if isinstance(obj, str):
+        return ROOT_TOKEN + obj[len(prefix) :] if obj == prefix or obj.startswith(prefix + "/") else obj
+    if isinstance(obj, dict):
+        return {k: portable(v, root) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [portable(v, root) for v in obj]
+    return obj
+
+
+def localised(obj: Any, root: Path) -> Any:
+    """The inverse of ``portable``: ``${DATA_ROOT}`` becomes ``root``."""
+    if isinstance(obj, str):
+        return str(Path(root).resolve()) + obj[len(ROOT_TOKEN) :] if obj.startswith(ROOT_TOKEN) else obj
+    if isinstance(obj, dict):
+        return {k: localised(v, root) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [localised(v, root) for v in obj]
+    return obj
+
+
+def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
+    """The archive folder, made if new; refuses a file, another writer's folder, or an archive of another study."""
+    path = Path(folder).expanduser()
+    try:
+        check_output_dir(path, "study-archive", overwrite=True)
+    except OutputRefused as exc:
+        raise StudyError(f"--archive {folder}: {exc}") from None
+    saved = archived_spec(path)
+    differ = [] if spec is None or saved is None else [k for k, v in spec.to_dict().items() if saved.to_dict()[k] != v]
+    if differ and differ != ["transfer"]:  # --transfer adds two runs after the grid and changes none of it
+        raise StudyError(
+            f"--archive {folder} holds study {saved.name!r} with other settings ({', '.join(differ)}): "
+            "give the study's own settings, or another archive folder"
+        )
+    path.mkdir(parents=True, exist_ok=True)
+    mark_folder(path, "study-archive")
+    return path
+
+
+def archived_spec(folder: Path) -> StudySpec | None:
+    """The settings an archive was made with (None: a new archive)."""
+    path = Path(folder) / "study.json"
+    return StudySpec.from_dict(json.loads(path.read_text())) if path.is_file() else None
+
+
+def _copy(src: Path, dest: Path) -> None:
+    """Copy ``src`` to ``dest`` atomically, unless ``dest`` already holds the same bytes."""
+    if dest.is_file() and sha256_file(dest) == sha256_file(src):
+        return
+    with atomic_file(dest) as fh, open(src, "rb") as inp:
+        shutil.copyfileobj(inp, fh)
+
+
+def _scenes(spec: StudySpec) -> list[str]:
+    return list(dict.fromkeys(c.scene for c in [*spec.cells(), *spec.transfer_cells()]))
+
+
+def _benchmark(cell: Cell, root: Path) -> str | None:
+    from benchmark.record import benchmark_for
+
+    return benchmark_for(cell.task, cell.scene, root=root)
+
+
+def board_entry(run_dir: Path, bench: str, root: Path) -> dict[str, Any] | None:
+    """The run's leaderboard entry on ``bench`` as a pending result (``leaderboard.pending``), or None."""
+    from agents.results import EvalResult
+    from leaderboard import Store
+    from leaderboard.pending import FinishedEvaluation
+
+    manifest = json.loads((run_dir / "manifest.json").read_text())
+    sha = sha256_file(run_dir / manifest["checkpoint"])
+    with Store.open(root) as store:
+        sub = store.find_submission(sha, bench)
+        if sub is None:
+            return None
+        result = EvalResult(
+            episodes=store.episodes(sub["id"]),
+            trajectories=store.trajectories(sub["id"]),
+            seconds=float(sub["eval_seconds"]),
+        )
+    done = FinishedEvaluation(
+        sub["name"], sha, bench, sub["episodes_sha256"], sub["manifest"], result, source=sub.get("source")
+    )
+    return done.to_dict()
+
+
+def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
+    """Keep a finished run in the archive: its files, its leaderboard entry, and its checkpoint when a transfer
+    run of the study starts from its row."""
+    name = spec.run_name(cell)
+    run_dir = run_path(root, name)
+    dest = archive / "runs" / name
+    with atomic_dir(dest, "run", overwrite=True) as tmp:
+        for fname in RUN_JSON:
+            write_json(tmp / fname, portable(json.loads((run_dir / fname).read_text()), root))
+        for fname in RUN_FILES:
+            if (run_dir / fname).is_file():
+                shutil.copy2(run_dir / fname, tmp / fname)
+        bench = _benchmark(cell, root)
+        entry = board_entry(run_dir, bench, root) if bench else None
+        if entry is not None:
+            with gzip.open(tmp / BOARD_FILE, "wt") as fh:
+                json.dump(portable(entry, root), fh)
+        if cell.curriculum in {c.init_from for c in spec.transfer_cells()}:
+            ckpt = json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
+            (tmp / ckpt).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(run_dir / ckpt, tmp / ckpt)
+    return dest
+
+
+def save_inputs(archive: Path, spec: StudySpec, root: Path) -> None:
+    """Keep the VAEs of the study's scenes (the cache is rebuilt from them; views and cache are not kept)."""
+    for scene in _scenes(spec):
+        for vae in sorted((Path(root) / "scenes" / scene / "vae").glob("*.safetensors")):
+            _copy(vae, archive / "scenes" / scene / "vae" / vae.name)
+
+
+def save_report(archive: Path, spec: StudySpec, root: Path) -> None:
+    """Copy the study's settings and its report as it stands into the archive."""
+    write_json(archive / "study.json", spec.to_dict())
+    folder = study_dir(root, spec.name)
+    for fname in REPORT_FILES:
+        if (folder / fname).is_file():
+            _copy(folder / fname, archive / fname)
+
+
+def save_all(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) -> None:
+    """After a finished run: the inputs, the finished ``cells`` and the report."""
+    save_inputs(archive, spec, root)
+    for cell in cells:
+        if (run_path(root, spec.run_name(cell)) / "metrics.json").is_file():
+            save_run(archive, spec, root, cell)
+    save_report(archive, spec, root)
+
+
+def restore_inputs(archive: Path, spec: StudySpec, root: Path) -> list[str]:
+    """The archived VAEs into their scenes (built first when missing); a different VAE there is refused."""
+    from benchmark.run_inputs import prepare_scene
+
+    done = []
+    for scene in _scenes(spec):
+        vaes = sorted((archive / "scenes" / scene / "vae").glob("*.safetensors"))
+        if not vaes:
+            continue
+        bundle = prepare_scene(scene, root)
+        for vae in vaes:
+            dest = bundle.path / "vae" / vae.name
+            if dest.is_file() and sha256_file(dest) != sha256_file(vae):
+                raise StudyError(
+                    f"{dest} differs from the archive's {vae}: the archived runs read the archive's VAE; "
+                    "use another data root, or move that VAE away"
+                )
+            if not dest.is_file():
+                _copy(vae, dest)
+                done.append(f"restored VAE {scene}/{vae.name}")
+    return done
+
+
+def restore_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> str | None:
+    """The archived run into ``runs/`` and its entry onto the leaderboard; None when it is not archived or the
+    data root has it already."""
+    name = spec.run_name(cell)
+    src, dest = archive / "runs" / name, run_path(root, name)
+    if not (src / "metrics.json").is_file() or dest.exists():
+        return None
+    with atomic_dir(dest, "run") as tmp:
+        for fname in RUN_JSON:
+            write_json(tmp / fname, localised(json.loads((src / fname).read_text()), root))
+        for item in src.rglob("*"):
+            rel = item.relative_to(src)
+            if item.is_file() and rel.name not in (*RUN_JSON, BOARD_FILE) and not rel.name.startswith("."):
+                (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(item, tmp / rel)
+    line = f"restored run {name}"
+    if (src / BOARD_FILE).is_file():
+        line += f" ({restore_entry(src / BOARD_FILE, cell, root)})"
+    return line
+
+
+def restore_entry(path: Path, cell: Cell, root: Path) -> str:
+    """Record an archived leaderboard entry in the data root's store, on its benchmark (pinned first)."""
+    from leaderboard import Store
+    from leaderboard.benchmarks import prepare_benchmark
+    from leaderboard.pending import FinishedEvaluation
+    from leaderboard.submit import record_evaluation
+
+    with gzip.open(path, "rt") as fh:
+        done = FinishedEvaluation.from_dict(localised(json.load(fh), root))
+    with Store.open(root) as store:
+        prepare_benchmark(done.benchmark, store, root)
+        done.db = str(store.path)
+        return record_evaluation(store, done).status
+
+
+def restore(archive: Path, spec: StudySpec, root: Path) -> list[str]:
+    """Everything the archive holds that the data root lacks: VAEs, then runs with their entries."""
+    lines = restore_inputs(archive, spec, root)
+    for cell in [*spec.cells(), *spec.transfer_cells()]:
+        line = restore_run(archive, spec, root, cell)
+        if line:
+            lines.append(line)
+    return lines
+
+
+def adopt_archived_spec(archive: Path, name: str, root: Path) -> None:
+    """A data root without study ``name``: take the archive's settings, so that the study continues with none
+    given. An archive of another study is refused."""
+    saved = archived_spec(archive)
+    if saved is None:
+        return
+    if saved.name != name:
+        raise StudyError(f"--archive {archive} holds study {saved.name!r}, not {name!r}")
+    if not (study_dir(root, name) / "study.json").is_file():
+        write_json(study_dir(root, name) / "study.json", saved.to_dict())
