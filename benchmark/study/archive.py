@@ -170,10 +170,14 @@ def save_report(archive: Path, spec: StudySpec, root: Path) -> None:
 
 
 def save_all(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) -> None:
-    """After a finished run: the inputs, the finished ``cells`` and the report."""
+    """After a finished run: the inputs, the finished ``cells`` not archived yet (a finished run does not
+    change; a restored one has no checkpoint to hash) and the report."""
     save_inputs(archive, spec, root)
     for cell in cells:
-        if (run_path(root, spec.run_name(cell)) / "metrics.json").is_file():
+        name = spec.run_name(cell)
+        if (run_path(root, name) / "metrics.json").is_file() and not (
+            archive / "runs" / name / "metrics.json"
+        ).is_file():
             save_run(archive, spec, root, cell)
     save_report(archive, spec, root)
 
