@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +31,13 @@ from benchmark.launch import check_nproc, check_world, in_job
 from benchmark.presets import get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, TASKS, RunConfig, check_seed, load_run_config
 from benchmark.run_evaluate import evaluate_run
+from benchmark.run_homes import prepare_homes
 from benchmark.run_inputs import RunInputs, load_inputs, prepare_inputs, training_cache
 from benchmark.run_plan import RunPlanner
 from benchmark.run_report import report
 from benchmark.run_train import train
 from benchmark.rundir import check_free, discard_unstarted, run_path
+from benchmark.scene_spec import check_homes_exist, parse_scenes, scenes_label
 from curricula import curriculum_names, curriculum_spec
 from curricula.errors import CurriculumError
 from scene_import.render_device import require_render_device
@@ -49,7 +51,7 @@ RUN_DEFAULTS: dict[str, Any] = {
     "env_id": DEFAULT_ENV_ID,
     "inputs": "default",
 }
-RESUME_CHECKED = ("task", "curriculum", "preset", "seed", "scene", "name", "obs", "env_id", "nproc", "inputs")
+RESUME_CHECKED = ("task", "curriculum", "preset", "seed", "scene", "name", "obs", "env_id", "nproc", "inputs", "scenes")
 
 
 def check_task(task: str, curriculum: str, env_id: str = DEFAULT_ENV_ID) -> None:
@@ -84,6 +86,8 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
     settings = cfg.settings()
     for key in RESUME_CHECKED:
         given, value = getattr(args, key, None), settings[key]
+        if key == "scenes" and given is not None:
+            given = list(parse_scenes(given))
         if given is not None and given != value:
             flag = "--" + key.replace("_", "-")
             raise AstarNavError(
@@ -92,6 +96,12 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
             )
     if getattr(args, "minutes", None) is not None:
         raise AstarNavError(f"--resume {args.resume}: --minutes chooses a new run's budget; extend it with --budget")
+    spacing = getattr(args, "lattice_spacing", None)
+    if spacing is not None and spacing != cfg.preset.lattice_spacing:
+        raise AstarNavError(
+            f"--resume {args.resume}: --lattice-spacing {spacing} contradicts the run's "
+            f"{cfg.preset.lattice_spacing} (its config.json); drop --lattice-spacing"
+        )
     if getattr(args, "init", None) and str(resolve_init(args.init, root)) != cfg.init:
         raise AstarNavError(
             f"--resume {args.resume}: --init {args.init} contradicts the run's init "
@@ -121,11 +131,15 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
     opts = {k: v if (v := getattr(args, k, None)) is not None else d for k, d in RUN_DEFAULTS.items()}
     check_task(opts["task"], opts["curriculum"], opts["env_id"])
     preset = get_preset(opts["preset"])
-    scene = args.scene or TASKS[opts["task"]]
+    if getattr(args, "lattice_spacing", None) is not None:
+        preset = replace(preset, lattice_spacing=float(args.lattice_spacing))
+    scenes = run_scenes(args, opts["task"], root)
+    scene = scenes[0]
     if opts["task"] == "pointnav_tl" and not args.init:
         raise AstarNavError("--task pointnav_tl fine-tunes a trained policy: pass --init RUN or --init CHECKPOINT")
     inputs = "" if opts["inputs"] == DEFAULT_PROFILE else f"-{opts['inputs']}"
-    name = args.name or f"{opts['task']}-{opts['curriculum']}-{scene}-{opts['preset']}-s{opts['seed']}{inputs}"
+    label = scenes_label(scenes)
+    name = args.name or f"{opts['task']}-{opts['curriculum']}-{label}-{opts['preset']}-s{opts['seed']}{inputs}"
     run_dir = run_path(root, name)
     check_free(run_dir, name)
     cfg = RunConfig(
@@ -141,9 +155,43 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
         init=str(resolve_init(args.init, root)) if args.init else None,
         nproc=distributed.world().size,
         inputs=opts["inputs"],
+        scenes=scenes,
     )
     check_cached_env(cfg.obs, cfg.env_id)
+    if cfg.multi_home:
+        check_multi_home(cfg, getattr(args, "nproc", None))
     return run_dir, cfg
+
+
+def run_scenes(args: Any, task: str, root: Path) -> tuple[str, ...]:
+    """The homes of a new run: ``--scenes SPEC`` (each one existing or buildable), else ``--scene`` or the task's
+    default scene alone."""
+    spec = getattr(args, "scenes", None)
+    if spec is None:
+        return (args.scene or TASKS[task],)
+    if args.scene:
+        raise AstarNavError(
+            "--scene and --scenes both choose the homes: give --scene for one home, --scenes for several"
+        )
+    scenes = parse_scenes(spec)
+    check_homes_exist(scenes, root, spec)
+    return scenes
+
+
+def check_multi_home(cfg: RunConfig, nproc: int | None) -> None:
+    """What a multi-home run does not do (one line each): rendered training, a fine-tune, several processes."""
+    homes = f"--scenes ({len(cfg.scenes)} homes)"
+    if cfg.obs != "cached":
+        raise AstarNavError(f"{homes}: multi-home training reads each home's latent cache; drop --obs {cfg.obs}")
+    if cfg.init:
+        raise AstarNavError(f"{homes}: --init fine-tunes a policy in one home; give --scene")
+    if (nproc or 1) > 1 or cfg.nproc > 1:
+        raise AstarNavError(f"{homes}: a multi-home run trains in one process; drop --nproc")
+    if cfg.preset.num_envs < len(cfg.scenes):
+        raise AstarNavError(
+            f"{homes}: every home needs a training env and preset {cfg.preset.name!r} has {cfg.preset.num_envs}; "
+            f"give at most {cfg.preset.num_envs} homes"
+        )
 
 
 def check_cached_env(obs: str, env_id: str) -> None:
@@ -195,6 +243,7 @@ class RunOptions:
     clock_start: float
     device: str
     rebuild_cache: bool
+    rebuild: bool  # train the VAE again (and so rebuild its latent caches)
     choose_obs: bool  # a new run without --obs: the cheaper observations by projection
     minutes: float | None
 
@@ -215,7 +264,8 @@ def execute(args: Any) -> dict[str, Any]:
     options = RunOptions(
         clock_start=t0,
         device=training_device(getattr(args, "device", None), w),
-        rebuild_cache=bool(getattr(args, "rebuild_cache", False)),
+        rebuild_cache=bool(getattr(args, "rebuild_cache", False) or getattr(args, "rebuild", False)),
+        rebuild=bool(getattr(args, "rebuild", False)),
         choose_obs=not args.resume and getattr(args, "obs", None) is None,
         minutes=getattr(args, "minutes", None),
     )
@@ -244,12 +294,16 @@ def _prepare(
     """Scene, episodes, plan, VAE, run folder with config.json and latent cache: made once (rank 0), then read by
     all. Returns the prepared config, the inputs, the latent cache (None on the rendered path) and the planner."""
     made: dict[str, Any] = {}
+    choose_obs = options.choose_obs and not cfg.multi_home  # several homes train on their latent caches
     planner = RunPlanner(
-        root, options.clock_start, options.choose_obs, options.minutes, options.rebuild_cache
+        root, options.clock_start, choose_obs, options.minutes, options.rebuild_cache
     )  # rank 0's: it calibrates
 
     def prepare() -> RunConfig:
-        prepared, made["inputs"] = prepare_inputs(cfg, root, planner)
+        if cfg.multi_home:
+            prepared, made["inputs"] = prepare_homes(cfg, root, planner, options.rebuild, options.rebuild_cache)
+        else:
+            prepared, made["inputs"] = prepare_inputs(cfg, root, planner, options.rebuild)
         run_dir.mkdir(parents=True, exist_ok=True)
         prepared.save(run_dir / "config.json")
         if prepared.obs == "cached":  # built (or checked) once, before any rank trains on it; shared when mapped

@@ -5,7 +5,8 @@ Version 2 adds ``config_version``, ``inputs`` and ``minutes`` and drops the pres
 projects its wall time from a calibration on the machine at hand). A file without ``config_version`` is
 version 1 and is migrated by ``migrate_v1``, which applies the defaults the version-1 code applied when it read
 one (runs made before the latent cache trained on rendered frames, before env ids on PointNav-v1, before
-``--nproc`` with one process).
+``--nproc`` with one process). Version 3 adds ``scenes`` (the homes a run trains in, ``scene`` the first;
+``migrate_v2``: the one ``scene``) and ``homes`` (a multi-home run's prepared files per home).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
 from benchmark.presets import OBS_MODES, ExperimentPreset
 
-CONFIG_VERSION = 2
+CONFIG_VERSION = 3
 TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
 DEFAULT_ENV_ID = "PointNav-v1"
 
@@ -56,15 +57,29 @@ class RunConfig:
     nproc: int = 1
     inputs: str = DEFAULT_PROFILE  # an input profile (agents.policy.inputs, ``--inputs``)
     minutes: float | None = None  # ``--minutes``: the wall time the budget was chosen to fit
+    scenes: tuple[str, ...] = ()  # the homes trained in, ``scene`` first (empty: ``scene`` alone)
     config_version: int = CONFIG_VERSION
     vae: str | None = None
     scene_sha256: str | None = None
     train_episodes: str | None = None
     test_episodes: str | None = None
+    # a multi-home run's prepared files, one dict per home in ``scenes`` order: scene, sha256, train_episodes,
+    # test_episodes (None until prepared, and for one home, whose files are the fields above)
+    homes: tuple[dict[str, str], ...] | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "run name")
         check_name(self.scene, "scene name")
+        scenes = tuple(self.scenes) or (self.scene,)
+        object.__setattr__(self, "scenes", scenes)
+        for home in scenes:
+            check_name(home, "scene name")
+        if scenes[0] != self.scene or len(set(scenes)) != len(scenes):
+            raise RunConfigError(f"scenes {list(scenes)}: distinct homes, the first the run's scene {self.scene!r}")
+        if self.homes is not None:
+            object.__setattr__(self, "homes", tuple(dict(h) for h in self.homes))
+            if [h.get("scene") for h in self.homes] != list(scenes):
+                raise RunConfigError(f"homes {[h.get('scene') for h in self.homes]} are not the scenes {list(scenes)}")
         if self.task not in TASKS:
             raise RunConfigError(f"unknown task {self.task!r}; tasks: {', '.join(TASKS)}")
         check_seed(self.seed)
@@ -92,11 +107,18 @@ class RunConfig:
             "budget": self.budget,
             "nproc": self.nproc,
             "inputs": self.inputs,
+            "scenes": list(self.scenes),
         }
+
+    @property
+    def multi_home(self) -> bool:
+        """Whether the run trains in more than one home."""
+        return len(self.scenes) > 1
 
     def to_dict(self) -> dict[str, Any]:
         """config.json's contents."""
-        return asdict(self) | {"preset": self.preset.to_dict()}
+        homes = [dict(h) for h in self.homes] if self.homes is not None else None
+        return asdict(self) | {"preset": self.preset.to_dict(), "scenes": list(self.scenes), "homes": homes}
 
     def save(self, path: Path) -> None:
         write_json(path, self.to_dict())
@@ -137,7 +159,12 @@ def migrate_v1(d: dict[str, Any]) -> dict[str, Any]:
     return out | {"config_version": 2, "inputs": "default", "minutes": None}
 
 
-MIGRATIONS = {1: migrate_v1}  # version -> the function that lifts it one version
+def migrate_v2(d: dict[str, Any]) -> dict[str, Any]:
+    """A version-2 config.json as version 3: every version-2 run trained in its one ``scene``."""
+    return {**d, "scenes": [d.get("scene")], "homes": None, "config_version": 3}
+
+
+MIGRATIONS = {1: migrate_v1, 2: migrate_v2}  # version -> the function that lifts it one version
 
 
 def migrate(d: dict[str, Any], source: str = "config.json") -> dict[str, Any]:

@@ -1,9 +1,11 @@
 """A trained run's evaluation: its manifest, then the leaderboard's own evaluation when the run counts for a
-benchmark, else greedy test episodes in this process; the same saved policy either way."""
+benchmark, else greedy test episodes in this process; the same saved policy either way. A multi-home run is
+tested in every training home on that home's test episodes (the first home's through its benchmark, when it has
+one); its result is every home's episodes together, each marked with its ``home``."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +16,7 @@ from agents.policy import PolicyAgent
 from agents.policy.inputs import get_input_profile
 from benchmark.record import TRAJECTORIES, record_run, write_manifest
 from benchmark.run_config import RunConfig
-from benchmark.run_inputs import RunInputs, rendered_env
+from benchmark.run_inputs import HomeInputs, RunInputs, rendered_env
 from benchmark.run_train import TrainResult
 from curricula import make_curriculum, waypoints_at_test
 
@@ -25,15 +27,20 @@ class RunEvaluation:
 
     result: EvalResult
     board: dict[str, Any] | None
+    homes: dict[str, EvalResult] = field(default_factory=dict)  # a multi-home run's, by home
 
 
-def evaluate_in_process(cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path) -> EvalResult:
-    """Greedy episodes of the run's own test file, WP-N agents with their A* waypoints."""
+def evaluate_in_process(
+    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, home: HomeInputs | None = None
+) -> EvalResult:
+    """Greedy episodes of the run's own test file (``home``'s, of a multi-home run), WP-N agents with their A*
+    waypoints."""
     preset = cfg.preset
+    bundle, test_path = (home.bundle, home.test_path) if home is not None else (inputs.bundle, inputs.test_path)
     waypoints = waypoints_at_test(cfg.curriculum)
-    goals = make_curriculum(f"wp{waypoints}", inputs.bundle.navmap) if waypoints else None
+    goals = make_curriculum(f"wp{waypoints}", bundle.navmap) if waypoints else None
     eval_env = rendered_env(
-        preset, inputs.bundle, inputs.test_path, "test", cfg.env_id, preset.eval_envs, root, cfg.seed, goals, False
+        preset, bundle, test_path, "test", cfg.env_id, preset.eval_envs, root, cfg.seed, goals, False
     )
     n_test = min(preset.test_episodes, len(eval_env.episodes))
     # the saved policy, read as the leaderboard reads it: the same agent whichever evaluates it
@@ -51,7 +58,19 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
     # a run that counts for a leaderboard benchmark is evaluated by the leaderboard itself (its loop, its
     # episodes, in its sandboxed process): the run reports what the board ranks
     board = record_run(run_dir, cfg, root, cfg.preset.test_episodes)
+    first = None
     if board is not None and board.get("episodes"):
-        result = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
-        return RunEvaluation(result, board)
-    return RunEvaluation(evaluate_in_process(cfg, inputs, trained.checkpoint, root), board)
+        first = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
+    if not inputs.homes:
+        return RunEvaluation(first or evaluate_in_process(cfg, inputs, trained.checkpoint, root), board)
+    homes = {}
+    for k, home in enumerate(inputs.homes):
+        played = first if k == 0 and first is not None else None
+        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, trained.checkpoint, root, home)
+    return RunEvaluation(pooled(homes), board, homes)
+
+
+def pooled(homes: dict[str, EvalResult]) -> EvalResult:
+    """Every home's test episodes in home order, each with its ``home``; the first home's trajectories."""
+    episodes = [e | {"home": name} for name, r in homes.items() for e in r.episodes]
+    return EvalResult(episodes=episodes, trajectories=next(iter(homes.values())).trajectories)

@@ -4,17 +4,18 @@ built when missing; and the batched training env over them."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from agents.perception import TwinEncoder
-from agents.perception.latent_cache import open_cache
+from agents.perception.latent_cache import cache_dir, open_cache
 from agents.perception.lattice import LatticeSpec
 from agents.policy.cached_env import CachedPointNavEnv
 from agents.policy.inputs import get_input_profile
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name, scenes_dir
+from benchmark.home_costs import waypoint_bytes_per_home
 from benchmark.presets import ExperimentPreset
 from benchmark.record import test_episodes_path
 from benchmark.run_config import RunConfig
@@ -24,15 +25,28 @@ from scene_import import SceneBundle
 from scene_import.families import build_family_scene, family_of
 from tasks import bundle_env, load_episodes, make_episodes, save_episodes
 from tasks.episodes import default_episodes_path
+from tasks.home_mix import HomeMixEnv, envs_per_home
 
 # called with the config, the scene and the train and test episode files once they exist, before the VAE and cache
 # are built: it may change the config (the observations, the budget), e.g. after calibrating this machine
-Planner = Callable[[RunConfig, SceneBundle, Path, Path], RunConfig]
+# (a multi-home run's planner is also given ``homes=``, every home's scene)
+Planner = Callable[..., RunConfig]
+
+
+@dataclass
+class HomeInputs:
+    """One home of a multi-home run: its scene, its own curriculum (goal provider) and its episode files."""
+
+    bundle: SceneBundle
+    curriculum: Any
+    train_path: Path
+    test_path: Path
 
 
 @dataclass
 class RunInputs:
-    """What a run trains and tests on: scene, curriculum, episode files and the frozen VAE."""
+    """What a run trains and tests on: scene, curriculum, episode files and the frozen VAE; a multi-home run's
+    ``homes`` (the first is ``bundle``, ``train_path``, ``test_path``; ``curriculum`` then drives all of theirs)."""
 
     bundle: SceneBundle
     curriculum: Any
@@ -40,6 +54,7 @@ class RunInputs:
     test_path: Path
     vae_file: Path
     encoder: TwinEncoder
+    homes: list[HomeInputs] = field(default_factory=list)
 
 
 def prepare_scene(name: str, root: Path) -> SceneBundle:
@@ -65,29 +80,37 @@ def run_curriculum(cfg: RunConfig, bundle: SceneBundle) -> Any:
     return make_curriculum(cfg.curriculum, bundle.navmap, scale=cfg.preset.curriculum_scale)
 
 
-def prepare_inputs(cfg: RunConfig, root: Path, plan: Planner | None = None) -> tuple[RunConfig, RunInputs]:
+def prepare_inputs(
+    cfg: RunConfig, root: Path, plan: Planner | None = None, rebuild: bool = False
+) -> tuple[RunConfig, RunInputs]:
     """Scene, train and test episodes, curriculum and VAE of ``cfg``, each built when missing.
 
     Returns the config with the VAE path, scene hash and episode files (and whatever ``plan`` changed).
     ``benchmark study`` calls this once before its runs start in parallel, so that they share (and never race to
-    build) one VAE and one set of files.
+    build) one VAE and one set of files. ``rebuild``: train the VAE again even if it exists.
     """
-    preset = cfg.preset
     bundle = prepare_scene(cfg.scene, root)
-    train_path = prepare_episodes(bundle, "train", preset.train_episodes, cfg.seed)
-    # the leaderboard benchmark's held-out file when the run counts for one, else a test split of its own
-    test_path = test_episodes_path(cfg.task, bundle.name, root, cfg.env_id) or prepare_episodes(
-        bundle, "test", preset.test_episodes, cfg.seed
-    )
+    train_path, test_path = prepare_home_episodes(cfg, bundle, root)
     if plan is not None:
         cfg = plan(cfg, bundle, train_path, test_path)
     curriculum = run_curriculum(cfg, bundle)
-    vae_file, encoder = prepare_vae(bundle, cfg.preset, source_vae(cfg.init))  # TL: the source's VAE, fine-tuned
+    vae_file, encoder = prepare_vae(bundle, cfg.preset, source_vae(cfg.init), rebuild)  # TL: the source's, fine-tuned
     encoder = get_input_profile(cfg.inputs).encoder(encoder)  # sampled z or mu, as the profile says
     cfg = cfg.with_changes(
         vae=str(vae_file), scene_sha256=bundle.sha256, train_episodes=str(train_path), test_episodes=str(test_path)
     )
     return cfg, RunInputs(bundle, curriculum, train_path, test_path, vae_file, encoder)
+
+
+def prepare_home_episodes(cfg: RunConfig, bundle: SceneBundle, root: Path) -> tuple[Path, Path]:
+    """A home's train and test episode files, made when missing: the test file is the leaderboard benchmark's
+    held-out one when the run counts for one there, else a test split of its own."""
+    preset = cfg.preset
+    train_path = prepare_episodes(bundle, "train", preset.train_episodes, cfg.seed)
+    test_path = test_episodes_path(cfg.task, bundle.name, root, cfg.env_id) or prepare_episodes(
+        bundle, "test", preset.test_episodes, cfg.seed
+    )
+    return train_path, test_path
 
 
 def load_inputs(cfg: RunConfig, root: Path) -> RunInputs:
@@ -110,10 +133,42 @@ def training_cache(
 ) -> Any:
     """The run's latent cache: loaded, built when missing, refused (with the flag that rebuilds it) on mismatch;
     ``mmap``: memory-mapped rather than read; ``readonly``: memory-mapped, never built (the ranks of a distributed
-    run, once rank 0 has it)."""
+    run, once rank 0 has it). A multi-home run's: one cache per home (a list), each under the shared VAE's cache
+    folder in a folder of the home's name."""
     spec = LatticeSpec(float(cfg.preset.lattice_spacing))
+    if inputs.homes:
+        return [
+            open_cache(h.bundle, inputs.vae_file, inputs.encoder, spec, rebuild, folder=home_cache_dir(inputs, h))
+            for h in inputs.homes
+        ]
     return open_cache(
         inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild, readonly=readonly, mmap=mmap
+    )
+
+
+def home_cache_dir(inputs: RunInputs, home: HomeInputs) -> Path:
+    """Where a home's latent cache of a multi-home run's VAE lives."""
+    return cache_dir(inputs.vae_file) / home.bundle.name
+
+
+def home_envs(cfg: RunConfig, inputs: RunInputs, caches: list[Any], seed: int) -> HomeMixEnv:
+    """A multi-home run's training envs: env ``i`` in home ``i mod H``, each home a ``CachedPointNavEnv`` with its
+    own navmap, goal fields, curriculum and episodes (every home's episode order seeded with ``seed``)."""
+    counts = envs_per_home(cfg.preset.num_envs, len(inputs.homes))
+    waypoint_bytes = waypoint_bytes_per_home(len(inputs.homes))
+    return HomeMixEnv(
+        [
+            CachedPointNavEnv(
+                h.bundle,
+                load_episodes(h.train_path, h.bundle),
+                cache,
+                n,
+                goal_provider=h.curriculum,
+                seed=seed,
+                waypoint_bytes=waypoint_bytes,
+            )
+            for h, cache, n in zip(inputs.homes, caches, counts, strict=True)
+        ]
     )
 
 
@@ -123,6 +178,8 @@ def training_env(
     """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg.obs`` says; rank
     ``rank`` of a distributed run plays its own episode order (seed + rank)."""
     preset, seed = cfg.preset, cfg.seed + rank
+    if inputs.homes:
+        return home_envs(cfg, inputs, cache if cache is not None else training_cache(cfg, inputs, rebuild_cache), seed)
     if cfg.obs == "cached":
         return CachedPointNavEnv(
             inputs.bundle,

@@ -4,6 +4,7 @@ training observations (and, for ``--minutes``, the budget and curriculum scale),
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,7 +13,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from agents.perception import make_config
+from agents.perception import dataset_dir, make_config
 from agents.perception.latent_cache import cache_dir
 from agents.perception.lattice import Lattice, LatticeSpec
 from benchmark.calibrate import Calibration, calibrate
@@ -21,7 +22,7 @@ from benchmark.projection import Projection, Work, choose, project, scaled_prese
 from benchmark.record import benchmark_for
 from benchmark.run_config import RunConfig
 from benchmark.run_inputs import run_curriculum
-from benchmark.run_vae import run_vae_path, source_vae
+from benchmark.run_vae import run_vae_path, shared_vae_path, source_vae
 from benchmark.schedule import plan_schedule
 from scene_import import SceneBundle
 from tasks import load_episodes
@@ -39,22 +40,40 @@ def announce_schedule(curriculum: Any, budget: int, preset: ExperimentPreset) ->
         tqdm.write(f"warning: {warning}")
 
 
-def work_for(cfg: RunConfig, bundle: SceneBundle, root: Path, test_path: Path, rebuild_cache: bool) -> Work:
-    """What is left to build and evaluate for ``cfg``: a VAE or latent cache on disk costs nothing."""
+def work_for(
+    cfg: RunConfig,
+    bundle: SceneBundle,
+    root: Path,
+    test_path: Path,
+    rebuild_cache: bool,
+    homes: Sequence[SceneBundle] = (),
+) -> Work:
+    """What is left to build and evaluate for ``cfg``: a VAE or latent cache on disk costs nothing. ``homes``: a
+    multi-home run's (the first is ``bundle``): their shared VAE, every home's cache and test episodes."""
     preset = cfg.preset
-    vae_file = run_vae_path(bundle, preset, source_vae(cfg.init))
+    homes = list(homes) or [bundle]
+    if len(homes) > 1:
+        vae_file = shared_vae_path(root, preset, tuple(h.name for h in homes))
+        folders = [cache_dir(vae_file) / h.name for h in homes]
+    else:
+        vae_file = run_vae_path(bundle, preset, source_vae(cfg.init))
+        folders = [cache_dir(vae_file)]
     vae_missing = not vae_file.is_file()
     vae = make_config(preset.vae_preset, **preset.vae_overrides.given())
-    cache_built = not (vae_missing or rebuild_cache) and (cache_dir(vae_file) / "cache.json").is_file()
-    poses = 0 if cache_built else Lattice(bundle.navmap, LatticeSpec(preset.lattice_spacing)).num_poses
+    poses = sum(
+        Lattice(h.navmap, LatticeSpec(preset.lattice_spacing)).num_poses
+        for h, folder in zip(homes, folders, strict=True)
+        if vae_missing or rebuild_cache or not (folder / "cache.json").is_file()
+    )
+    uncollected = sum(not (dataset_dir(h, vae.width) / "manifest.json").is_file() for h in homes)
     available = len(load_episodes(test_path, bundle))
     episodes = min(preset.test_episodes, available)
-    evaluations = 1
+    evaluations = len(homes)
     if benchmark_for(cfg.task, cfg.scene, cfg.env_id, root) is not None:
         suffix = "" if episodes == available else f"-{episodes}ep"
         evaluations += sum(not (root / "baselines" / f"{kind}{suffix}").is_dir() for kind in BASELINES)
     return Work(
-        vae_views=views_for(vae.points) if vae_missing else 0,
+        vae_views=views_for(vae.points) * (uncollected if len(homes) > 1 else 1) if vae_missing else 0,
         vae_iterations=vae.iterations if vae_missing else 0,
         cache_poses=poses,
         eval_steps=evaluations * episodes * preset.test_steps_per_episode,
@@ -87,8 +106,11 @@ class RunPlanner:
     calibration: Calibration | None = field(default=None, init=False)
     projection: Projection | None = field(default=None, init=False)
 
-    def __call__(self, cfg: RunConfig, bundle: SceneBundle, train_path: Path, test_path: Path) -> RunConfig:
-        work = work_for(cfg, bundle, self.root, test_path, self.rebuild_cache)
+    def __call__(
+        self, cfg: RunConfig, bundle: SceneBundle, train_path: Path, test_path: Path, homes: Sequence[SceneBundle] = ()
+    ) -> RunConfig:
+        """Calibrate on ``bundle`` (a multi-home run's first home; ``homes``: all of them), choose and announce."""
+        work = work_for(cfg, bundle, self.root, test_path, self.rebuild_cache, homes)
         views, vae = bool(work.vae_views or work.cache_poses), bool(work.vae_iterations)
         with torch.random.fork_rng():  # calibration draws random numbers: the run's own draws stay the same
             state = np.random.get_state()

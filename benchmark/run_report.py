@@ -33,7 +33,8 @@ def report(
 ) -> dict[str, Any]:
     """Write the plots, ``history.csv`` and ``metrics.json``; returns the metrics. ``seconds`` holds the parts'
     wall times; ``total`` is counted from ``clock_start`` (the command's start) to the metrics' writing."""
-    title = f"{cfg.task} {cfg.curriculum} on {inputs.bundle.name} ({cfg.preset.name})"
+    where = inputs.bundle.name if not cfg.multi_home else f"{len(cfg.scenes)} homes"
+    title = f"{cfg.task} {cfg.curriculum} on {where} ({cfg.preset.name})"
     plot_training_curve(trained.history, run_dir / "training_curve.png", title)
     write_history(trained.history, run_dir / "history.csv")
     plot_trajectories(inputs.bundle.navmap, evaluation.result.trajectories, run_dir / "trajectories.png", title)
@@ -57,5 +58,9 @@ def report(
         "calibration": calibration.to_dict() if calibration is not None else None,
         "leaderboard": evaluation.board,
     }
+    if evaluation.homes:  # a multi-home run: each home's test and training episodes
+        metrics["test_homes"] = {name: r.summary() for name, r in evaluation.homes.items()}
+        counts = list(trained.home_episodes) + [0] * (len(cfg.scenes) - len(trained.home_episodes))
+        metrics["train"]["episodes_per_home"] = dict(zip(cfg.scenes, counts, strict=True))
     write_json(run_dir / "metrics.json", metrics)
     return metrics

@@ -35,6 +35,7 @@ class TrainResult:
     curriculum: dict[str, Any]
     history: list[dict[str, Any]]
     wall_s: float  # training wall time over every session (the manifest's)
+    home_episodes: tuple[int, ...] = ()  # a multi-home run's finished training episodes per home
 
 
 def rl_train_cfg(cfg: RunConfig, num_actions: int) -> dict[str, Any]:
@@ -105,6 +106,8 @@ def train(
         clock_start=clock_start,
     )
     meta = {"preset": preset.name, "scene": inputs.bundle.name, "task": cfg.task, "nproc": w.size}
+    if cfg.multi_home:
+        meta["scenes"] = list(cfg.scenes)
     log = open_train_log(run_dir) if w.main else open(os.devnull, "w")  # the other ranks only train
     with log, contextlib.redirect_stdout(log):
         runner = NavRunner(vec, rl_train_cfg(cfg, env.num_actions), run_dir, device=device, meta=meta)
@@ -129,4 +132,5 @@ def train(
         curriculum=inputs.curriculum.stage_info(),
         history=vec.history,
         wall_s=vec.wall_seconds(),
+        home_episodes=tuple(vec.home_episodes),
     )

@@ -66,6 +66,11 @@ def read_vae_config(path: str | Path) -> VAEConfig:
     return _read(path, tensors=False)[1]
 
 
+def read_vae_info(path: str | Path) -> dict[str, Any]:
+    """The info a checkpoint was saved with (its header only): scene or homes, views, iteration, held-out errors."""
+    return _read(path, tensors=False)[2]
+
+
 def load_model(path: str | Path, expect: VAEConfig | None = None) -> tuple[TwinVAE, dict[str, Any]]:
     """A ``TwinVAE`` from a checkpoint; with ``expect``, refuse one of another preset or architecture."""
     tensors, cfg, info = read_vae_checkpoint(path)

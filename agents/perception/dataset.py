@@ -56,6 +56,18 @@ class ViewSet:
         return self.subset(~held), self.subset(held)
 
 
+def concat_views(sets: list[ViewSet]) -> ViewSet:
+    """The union of several homes' views; each home's point indices are moved past the previous home's by a
+    multiple of ``HELD_OUT_EVERY``, so every home holds out the same points as it does alone."""
+    offset, points = 0, []
+    for views in sets:
+        points.append(views.point.astype(np.int64) + offset)
+        top = int(views.point.max()) + 1 if len(views) else 0
+        offset += -(-top // HELD_OUT_EVERY) * HELD_OUT_EVERY
+    cat = lambda name: np.concatenate([getattr(v, name) for v in sets])  # noqa: E731
+    return ViewSet(cat("rgb"), cat("depth"), cat("xy"), cat("yaw"), np.concatenate(points))
+
+
 def points_of_shard(seed: int, k: int, n: int, bundle: SceneBundle) -> np.ndarray:
     """The ``n`` world xy points of shard ``k`` (on the largest island)."""
     rng = np.random.default_rng([seed, k])

@@ -260,16 +260,18 @@ def open_cache(
     progress: bool = True,
     readonly: bool = False,
     mmap: bool = False,
+    folder: Path | None = None,
 ) -> LatentCache:
     """The VAE's latent cache for ``bundle``: loaded, built when missing, refused when it does not match.
 
     ``rebuild`` replaces a mismatched (or any) cache; a half-built one resumes either way. ``mmap``: memory-map the
     table read-only instead of reading it; ``readonly``: that, and never build (a missing cache is an error).
+    ``folder``: where the cache lives (default ``cache_dir(vae_file)``; a VAE of several homes has one per home).
     """
     spec = spec or LatticeSpec()
     lattice = Lattice(bundle.navmap, spec)
     key = cache_key(bundle, vae_file, encoder, spec)
-    folder = cache_dir(vae_file)
+    folder = Path(folder) if folder is not None else cache_dir(vae_file)
     if readonly:
         if not (folder / "cache.json").is_file():
             raise LatentCacheMismatch(f"latent cache {folder} is missing (it is built before training starts)")

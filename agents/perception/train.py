@@ -16,7 +16,7 @@ from scene_import.sapien_scene import MAX_DEPTH
 
 from .checkpoint import load_model, save_checkpoint, vae_path
 from .config import VAEConfig
-from .dataset import HELD_OUT_EVERY, ViewSet, load_views
+from .dataset import HELD_OUT_EVERY, ViewSet, concat_views, load_views
 from .errors import CheckpointError, DatasetError, TrainingError
 from .grid import save_recon_grid
 from .model import TwinVAE, vae_loss
@@ -103,10 +103,37 @@ def train_vae(
     A checkpoint is written atomically every ``cfg.checkpoint_every`` iterations and at the end, so a
     crash leaves the last one whole; a NaN loss stops training with a TrainingError.
     """
-    from torch.utils.tensorboard import SummaryWriter
-
     cfg = cfg.replace(scene_sha256=bundle.sha256)
     views = load_views(bundle, cfg.width) if views is None else views
+    out = Path(out) if out is not None else vae_path(bundle, cfg.preset, cfg.nz)
+    info = {"scene": bundle.name, "views": len(views), "init": str(init) if init else None}
+    return fit_vae(cfg, views, out, bundle.name, f"scene {bundle.name!r}", info, init, progress)
+
+
+def train_vae_on_homes(bundles: list[SceneBundle], cfg: VAEConfig, out: Path, progress: bool = True) -> TrainResult:
+    """One twin VAE on the union of several homes' collected views; its checkpoint's info records the homes
+    (``homes``: scene name and sha256 each, in order) and its config no single scene."""
+    views = concat_views([load_views(b, cfg.width) for b in bundles])
+    homes = [{"scene": b.name, "sha256": b.sha256} for b in bundles]
+    info = {"homes": homes, "views": len(views), "init": None}
+    names = ", ".join(b.name for b in bundles)
+    return fit_vae(cfg.replace(scene_sha256=""), views, Path(out), names, f"homes {names}", info, None, progress)
+
+
+def fit_vae(
+    cfg: VAEConfig,
+    views: ViewSet,
+    out: Path,
+    title: str,
+    label: str,
+    info: dict,
+    init: str | Path | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train the twin VAE ``cfg`` on ``views`` into ``out``, with the checkpoint's ``info``; ``title`` names the
+    views in the progress bar and the reconstruction grid, ``label`` in errors."""
+    from torch.utils.tensorboard import SummaryWriter
+
     if views.rgb.shape[1:3] != (cfg.width, cfg.width):
         raise DatasetError(
             f"views are {views.rgb.shape[2]}x{views.rgb.shape[1]} px, preset {cfg.preset!r} "
@@ -115,11 +142,10 @@ def train_vae(
     train_views, held_views = views.split()
     if len(train_views) == 0 or len(held_views) == 0:
         raise TrainingError(
-            f"dataset of scene {bundle.name!r} has {len(views)} views: too few to hold "
+            f"dataset of {label} has {len(views)} views: too few to hold "
             f"some out (collect at least {HELD_OUT_EVERY} points)"
         )
     train, held = ViewTensors(train_views), ViewTensors(held_views)
-    out = Path(out) if out is not None else vae_path(bundle, cfg.preset, cfg.nz)
     if init is not None and Path(init).expanduser().resolve() == out.resolve():
         raise CheckpointError(f"--init {init} is the output checkpoint itself; pass --out for the new one")
     model = initial_model(cfg, init)
@@ -128,11 +154,10 @@ def train_vae(
     log_dir = out.parent / "tb" / out.stem
     grid = out.with_name(f"{out.stem}_recon.png")
     result = TrainResult(checkpoint=out, grid=grid, log_dir=log_dir)
-    info = {"scene": bundle.name, "views": len(views), "init": str(init) if init else None}
     start, running = time.time(), math.nan
     with (
         SummaryWriter(log_dir=str(log_dir)) as writer,
-        tqdm(total=cfg.iterations, desc=f"vae {bundle.name} {cfg.preset}", unit="it", disable=not progress) as bar,
+        tqdm(total=cfg.iterations, desc=f"vae {title} {cfg.preset}", unit="it", disable=not progress) as bar,
     ):
         for it in range(1, cfg.iterations + 1):
             x_rgb, x_depth = train.batch(torch.randint(len(train), (cfg.batch_size,), generator=gen))
@@ -161,5 +186,5 @@ def train_vae(
                 save_checkpoint(out, model, {**info, "iteration": it, "held_out": result.held_out})
     result.seconds = time.time() - start
     pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
-    save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{bundle.name} {cfg.preset}")
+    save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{title} {cfg.preset}")
     return result

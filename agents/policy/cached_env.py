@@ -46,6 +46,8 @@ class CachedPointNavEnv(NavBatchEnv):
         shuffle: bool = True,
         snap_yaw: bool = True,
         device: torch.device | str = "cpu",
+        field_capacity: int = FIELD_CAPACITY,
+        waypoint_bytes: int = WAYPOINT_BYTES,
     ) -> None:
         if num_envs < 1:
             raise TaskError(f"num_envs must be >= 1, got {num_envs}")
@@ -60,7 +62,7 @@ class CachedPointNavEnv(NavBatchEnv):
         self.stop_action = bool(stop_action)
         self.num_actions = 4 if stop_action else 3
         self.goal_provider = goal_provider or FinalGoalProvider()
-        self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, FIELD_CAPACITY, WAYPOINT_BYTES)
+        self.core = NavCore(self.navmap, self.num_envs, self.device, stop_action, field_capacity, waypoint_bytes)
         self.snap_yaw = snap_yaw
         self._yaw_step = 2 * math.pi / cache.lattice.spec.headings
         self._init_lifecycle(len(episodes), shuffle, seed)

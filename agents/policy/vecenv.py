@@ -106,7 +106,8 @@ class NavVecEnv(VecEnv):
         self.history: list[dict[str, float]] = []
         self.world_size = 1  # processes training together (enable_sync)
         self.local_episodes = 0  # episodes this process finished (= total_episodes in one process)
-        self._pending: list[tuple[float, float]] = []
+        self.home_episodes: list[int] = []  # finished episodes per home (a multi-home env's ``info["home"]``)
+        self._pending: list[tuple[float, float, int | None]] = []
         self._steps_since_sync = 0
         obs, self.last_info = env.reset(seed=seed)
         self._obs = self.encode(obs)
@@ -144,21 +145,26 @@ class NavVecEnv(VecEnv):
     def _finish_episodes(self, info: dict) -> dict[str, torch.Tensor]:
         mask = info["done_mask"].bool().cpu()
         ep = {k: v.float().cpu()[mask] for k, v in info["episode"].items()}
-        for s, spl in zip(ep["success"].tolist(), ep["spl"].tolist(), strict=True):
+        homes = info["home"].cpu()[mask].tolist() if "home" in info else [None] * int(mask.sum())
+        for s, spl, home in zip(ep["success"].tolist(), ep["spl"].tolist(), homes, strict=True):
             self.local_episodes += 1
             if self.world_size > 1:
-                self._pending.append((s, spl))
+                self._pending.append((s, spl, home))
             else:
-                self._count_episode(s, spl)
+                self._count_episode(s, spl, home)
         log = {f"Episode/{k}": v for k, v in ep.items()}
         log["Curriculum/stage"] = torch.tensor(stage_number(self.curriculum))
         return log
 
-    def _count_episode(self, s: float, spl: float) -> None:
-        """One finished episode (of any rank) into the curriculum, the counters, the EMAs and the history."""
+    def _count_episode(self, s: float, spl: float, home: int | None = None) -> None:
+        """One finished episode (of any rank; in home ``home`` of a multi-home env) into the curriculum, the
+        counters, the EMAs and the history."""
         if self.curriculum is not None:
             self.curriculum.episode_done(bool(s > 0.5))
         self.total_episodes += 1
+        if home is not None:
+            self.home_episodes += [0] * (home + 1 - len(self.home_episodes))
+            self.home_episodes[home] += 1
         self.success_ema = s if self.success_ema is None else (1 - EMA_ALPHA) * self.success_ema + EMA_ALPHA * s
         self.spl_ema = spl if self.spl_ema is None else (1 - EMA_ALPHA) * self.spl_ema + EMA_ALPHA * spl
         self.history.append(
@@ -181,8 +187,8 @@ class NavVecEnv(VecEnv):
         self._pending, self._steps_since_sync = [], 0
         self.total_steps += sum(steps for _, steps in per_rank)
         episodes = [ep for pending, _ in per_rank for ep in pending]
-        for s, spl in episodes:
-            self._count_episode(s, spl)
+        for s, spl, home in episodes:
+            self._count_episode(s, spl, home)
         return len(episodes)
 
     # -- training state (saved in runner checkpoints) -------------------------------------------------------------
@@ -196,7 +202,7 @@ class NavVecEnv(VecEnv):
             "history": {k: [h[k] for h in self.history] for k in ("episode", "success", "spl", "stage")},
             "curriculum": self.curriculum.state_dict() if self.curriculum is not None else None,
             "wall_seconds": self.wall_seconds(),
-        }
+        } | ({"home_episodes": list(self.home_episodes)} if self.home_episodes else {})
 
     def wall_seconds(self) -> float:
         """Wall time spent on the steps this env holds: this process's since ``clock_start`` and, after a resume,
@@ -209,6 +215,7 @@ class NavVecEnv(VecEnv):
         self.total_episodes = int(state.get("total_episodes", 0))
         self.success_ema, self.spl_ema = state.get("success_ema"), state.get("spl_ema")
         self.seconds_before = float(state.get("wall_seconds", 0.0))  # 0 for checkpoints that predate it
+        self.home_episodes = [int(n) for n in state.get("home_episodes", [])]
         hist = state.get("history") or {}
         keys = ("episode", "success", "spl", "stage")
         self.history = [dict(zip(keys, row, strict=True)) for row in zip(*(hist.get(k, []) for k in keys), strict=True)]

@@ -54,6 +54,20 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--seed", type=int, default=None, help="seed, 0 <= SEED < 2**32 (default 0)")
     p.add_argument("--scene", default=None, help="scene name (default quantico-0, pleasant-0 for pointnav_tl)")
+    p.add_argument(
+        "--scenes",
+        default=None,
+        metavar="SPEC",
+        help="train in several homes: FAMILY:A-B (seeds A..B, e.g. gibson-quantico:0-3) or NAME,NAME,...; one VAE on "
+        "all their views, a latent cache per home, env i in home i mod H, tested in every home (instead of --scene)",
+    )
+    p.add_argument(
+        "--lattice-spacing",
+        type=positive_float,
+        default=None,
+        metavar="M",
+        help="metres between latent-cache nodes (default: the preset's; a whole number of navmap cells)",
+    )
     p.add_argument("--name", default=None, help="run folder name under <data_root>/runs/")
     p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
     p.add_argument("--resume", default=None, metavar="RUN", help="continue an existing run folder")
@@ -68,6 +82,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--rebuild-cache",
         action="store_true",
         help="rebuild the scene's latent cache even if one exists (e.g. after retraining the VAE)",
+    )
+    p.add_argument(
+        "--rebuild",
+        action="store_true",
+        help="train the run's VAE again (a multi-home VAE on the run's homes) and rebuild its latent caches",
     )
     p.add_argument(
         "--nproc",

@@ -1,0 +1,72 @@
+"""``benchmark run --scenes SPEC``: the homes a run trains in, as ``FAMILY:A-B`` (seeds A..B of a registered family)
+or ``NAME,NAME,...``; the label a multi-home run's default name carries; and the check that every home exists or
+can be built, before anything is written."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+from astarnav_core.errors import AstarNavError
+from astarnav_core.paths import check_name, scenes_dir
+from scene_import.families import family_of, scene_family_names
+
+_RANGE = re.compile(r"^(?P<a>\d+)-(?P<b>\d+)$")
+
+
+class SceneSpecError(AstarNavError):
+    """A ``--scenes`` value that names no usable set of homes."""
+
+
+def parse_scenes(spec: str) -> tuple[str, ...]:
+    """The home names of ``spec``: ``FAMILY:A-B`` gives ``FAMILY-A`` .. ``FAMILY-B``, a comma list its names."""
+    spec = str(spec).strip()
+    if ":" in spec:
+        family, _, seeds = spec.partition(":")
+        if family not in scene_family_names():
+            raise SceneSpecError(
+                f"--scenes {spec}: unknown family {family!r}; families: {', '.join(scene_family_names())}"
+            )
+        match = _RANGE.match(seeds)
+        if match is None:
+            raise SceneSpecError(f"--scenes {spec}: a range is FAMILY:A-B with whole seeds A <= B, e.g. {family}:0-3")
+        a, b = int(match.group("a")), int(match.group("b"))
+        if b < a:
+            raise SceneSpecError(
+                f"--scenes {spec}: the range ends ({b}) before it starts ({a}); write {family}:{b}-{a}"
+            )
+        return tuple(f"{family}-{seed}" for seed in range(a, b + 1))
+    names = tuple(n.strip() for n in spec.split(","))
+    for name in names:
+        if not name:
+            raise SceneSpecError(f"--scenes {spec}: an empty name; give FAMILY:A-B or NAME,NAME,...")
+        check_name(name, f"scene name in --scenes {spec}")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise SceneSpecError(f"--scenes {spec}: {', '.join(repeated)} given more than once")
+    return names
+
+
+def scenes_label(scenes: tuple[str, ...]) -> str:
+    """What a run name says of its homes: the one home's name, ``FAMILY-A-B`` for consecutive seeds of one family,
+    else the first home, the count and a hash of the list (``quantico-0-3homes-1a2b3c``)."""
+    if len(scenes) == 1:
+        return scenes[0]
+    fams = [family_of(s) for s in scenes]
+    if all(fams) and len({f[0] for f in fams}) == 1:  # type: ignore[index]
+        seeds = [f[1] for f in fams]  # type: ignore[index]
+        if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+            return f"{fams[0][0]}-{seeds[0]}-{seeds[-1]}"  # type: ignore[index]
+    digest = hashlib.sha256(",".join(scenes).encode()).hexdigest()[:6]
+    return f"{scenes[0]}-{len(scenes)}homes-{digest}"
+
+
+def check_homes_exist(scenes: tuple[str, ...], root: Path, spec: str) -> None:
+    """Every home is a scene of the data root or a ``FAMILY-N`` the family builds; else the missing one is named."""
+    for name in scenes:
+        if not (scenes_dir(root) / name).is_dir() and family_of(name) is None:
+            raise SceneSpecError(
+                f"--scenes {spec}: home {name} is no scene of this data root and no FAMILY-N of a registered "
+                f"family ({', '.join(scene_family_names())}); import it first (`benchmark scenes import`)"
+            )
