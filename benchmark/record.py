@@ -88,7 +88,8 @@ def write_manifest(
         sensor_height=cfg.preset.sensor,
         checkpoint=str(Path(checkpoint).relative_to(run_dir)),
         artifacts={"training_curve": "training_curve.png", "trajectories": "trajectories.png"},
-        extra={"use_mu": bool(use_mu), "task": cfg.task, "scene": cfg.scene},
+        extra={"use_mu": bool(use_mu), "task": cfg.task, "scene": cfg.scene}
+        | ({"scenes": list(cfg.scenes)} if cfg.multi_home else {}),
         eval_waypoints=waypoints_at_test(cfg.curriculum),
         inputs=cfg.inputs,
     )

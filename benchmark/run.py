@@ -96,6 +96,11 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
             )
     if getattr(args, "minutes", None) is not None:
         raise AstarNavError(f"--resume {args.resume}: --minutes chooses a new run's budget; extend it with --budget")
+    if getattr(args, "rebuild", False):
+        raise AstarNavError(
+            f"--resume {args.resume}: --rebuild trains again the VAE whose latents the run's policy reads; "
+            "start a new run with --name"
+        )
     spacing = getattr(args, "lattice_spacing", None)
     if spacing is not None and spacing != cfg.preset.lattice_spacing:
         raise AstarNavError(

@@ -5,8 +5,10 @@ cache per home, training in both, a test in each)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,10 +19,13 @@ from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
 from agents.policy import NavVecEnv
 from agents.policy.cached_env import CachedPointNavEnv
+from astarnav_core.errors import AstarNavError
 from benchmark.cli import main as cli_main
 from benchmark.home_costs import HomeCost, HomesTooLarge, check_fits
 from benchmark.presets import get_preset
-from benchmark.run_vae import VAEHomesMismatch, prepare_shared_vae, shared_vae_path
+from benchmark.run import run_config
+from benchmark.run_config import RunConfig, load_run_config
+from benchmark.run_vae import VAEHomesMismatch, homes_difference, prepare_shared_vae, shared_vae_path
 from benchmark.scene_spec import parse_scenes, scenes_label
 from curricula import make_curriculum
 from curricula.homes import HomeCurricula
@@ -83,6 +88,40 @@ def test_an_unbuildable_home_is_named_and_the_run_folder_discarded(tmp_path, cap
     finally:
         SCENE_FAMILIES.remove("broken-test")
     assert "home broken-test-4 cannot be built (ValueError: no layout for seed 4)" in err
+
+
+def run_args(**kw) -> argparse.Namespace:
+    base = dict.fromkeys(("resume", "seed", "minutes", "budget", "task", "curriculum", "env_id", "inputs", "scene"))
+    base |= dict.fromkeys(("scenes", "name", "init", "obs", "lattice_spacing", "preset"))
+    return argparse.Namespace(**(base | kw))
+
+
+def test_the_homes_and_the_lattice_spacing_are_settings_of_the_run(tmp_path):
+    run_dir, cfg = run_config(run_args(preset="smoke", scenes="gibson-quantico:2-3", lattice_spacing=0.5), tmp_path)
+    assert run_dir.name == "pointnav-swp10-gibson-quantico-2-3-smoke-s0" and cfg.multi_home
+    assert cfg.scenes == ("gibson-quantico-2", "gibson-quantico-3") and cfg.preset.lattice_spacing == 0.5
+    cfg.save(run_dir / "config.json")
+    assert load_run_config(run_dir / "config.json") == cfg
+    with pytest.raises(AstarNavError, match="--lattice-spacing 1.0 contradicts the run's 0.5"):
+        run_config(run_args(resume=cfg.name, lattice_spacing=1.0), tmp_path)
+    with pytest.raises(AstarNavError, match="--rebuild trains again the VAE whose latents the run's policy reads"):
+        run_config(run_args(resume=cfg.name, rebuild=True), tmp_path)
+    _, resumed = run_config(run_args(resume=cfg.name, scenes="gibson-quantico:2-3"), tmp_path)
+    assert resumed == cfg
+    one = RunConfig.from_dict(cfg.to_dict() | {"config_version": 2, "scenes": None, "homes": None})
+    assert one.scenes == ("gibson-quantico-2",) and not one.multi_home  # a version-2 run trained in its scene
+
+
+def test_a_vaes_homes_differ_from_the_runs_by_name_hash_or_order():
+    home = lambda name, sha: SimpleNamespace(name=name, sha256=sha)  # noqa: E731
+    recorded = [{"scene": "a-0", "sha256": "1" * 64}, {"scene": "a-1", "sha256": "2" * 64}]
+    assert homes_difference(recorded, [home("a-0", "1" * 64), home("a-1", "2" * 64)]) == ""
+    assert homes_difference(recorded, [home("a-0", "1" * 64), home("a-1", "3" * 64)]) == (
+        "a-1 changed since (sha256 222222222222, now 333333333333)"
+    )
+    diff = homes_difference(recorded, [home("a-0", "1" * 64), home("a-2", "2" * 64)])
+    assert diff == "a-2 is not among them; it has a-1, the run does not"
+    assert "another order" in homes_difference(recorded, [home("a-1", "2" * 64), home("a-0", "1" * 64)])
 
 
 def test_homes_that_do_not_fit_in_memory_are_refused_with_the_figure():
