@@ -3,10 +3,13 @@ built when missing; and the batched training env over them."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from tqdm import tqdm
 
 from agents.perception import TwinEncoder
 from agents.perception.latent_cache import cache_dir, open_cache
@@ -137,10 +140,7 @@ def training_cache(
     folder in a folder of the home's name."""
     spec = LatticeSpec(float(cfg.preset.lattice_spacing))
     if inputs.homes:
-        return [
-            open_cache(h.bundle, inputs.vae_file, inputs.encoder, spec, rebuild, folder=home_cache_dir(inputs, h))
-            for h in inputs.homes
-        ]
+        return [home_cache(inputs, h, spec, rebuild) for h in inputs.homes]
     return open_cache(
         inputs.bundle, inputs.vae_file, inputs.encoder, spec, rebuild=rebuild, readonly=readonly, mmap=mmap
     )
@@ -149,6 +149,20 @@ def training_cache(
 def home_cache_dir(inputs: RunInputs, home: HomeInputs) -> Path:
     """Where a home's latent cache of a multi-home run's VAE lives."""
     return cache_dir(inputs.vae_file) / home.bundle.name
+
+
+def home_cache(inputs: RunInputs, home: HomeInputs, spec: LatticeSpec, rebuild: bool) -> Any:
+    """A home's latent cache, built when missing (or ``rebuild``); a build prints what it measured."""
+    folder = home_cache_dir(inputs, home)
+    fresh = rebuild or not (folder / "cache.json").is_file()
+    cache = open_cache(home.bundle, inputs.vae_file, inputs.encoder, spec, rebuild, folder=folder)
+    if fresh:
+        stats = json.loads((folder / "cache.json").read_text())["stats"]
+        tqdm.write(
+            f"home {home.bundle.name}: latent cache built in {stats['build_seconds']:.0f} s "
+            f"({stats['poses']:,} poses, {stats['megabytes']:,.1f} MiB)"
+        )
+    return cache
 
 
 def home_envs(cfg: RunConfig, inputs: RunInputs, caches: list[Any], seed: int) -> HomeMixEnv:

@@ -226,6 +226,7 @@ def test_a_two_home_smoke_run_trains_in_both_homes_and_tests_in_each(two_home_ru
     assert recorded == [{"scene": b.name, "sha256": b.sha256} for b in bundles]
     for b in bundles:  # a latent cache per home, encoded with the shared VAE
         assert (root / "vaes" / "smoke-quantico-1-2.latents" / b.name / "latents.npy").is_file()
+    assert json.loads((run_dir / "manifest.json").read_text())["extra"]["scenes"] == cfg["scenes"]
     metrics = json.loads((run_dir / "metrics.json").read_text())
     per_home = metrics["train"]["episodes_per_home"]
     assert list(per_home) == cfg["scenes"] and min(per_home.values()) >= 4  # each of its envs ended episodes
