@@ -101,8 +101,9 @@ def check_fits(costs: list[HomeCost], available: int) -> None:
     if need > room:
         per_home = need / len(costs)
         fit = max(0, int(room // per_home))
+        advice = f"give at most {fit} homes, or" if fit else "not one home fits: give"
         raise HomesTooLarge(
             f"--scenes: {len(costs)} homes need {mib(need)} (~{mib(per_home)} a home: latent cache and goal fields) "
-            f"and this machine has {mib(available)} available ({HEADROOM:.0%} usable): give at most {fit} homes, "
-            "or a coarser --lattice-spacing"
+            f"and this machine has {mib(available)} available ({HEADROOM:.0%} usable): {advice} a coarser "
+            "--lattice-spacing"
         )

@@ -127,8 +127,18 @@ def test_a_vaes_homes_differ_from_the_runs_by_name_hash_or_order():
 def test_homes_that_do_not_fit_in_memory_are_refused_with_the_figure():
     costs = [HomeCost(f"h-{k}", 1000, 600 * 2**20, 400 * 2**20, False) for k in range(4)]
     check_fits(costs, 8 * 2**30)  # 4 GiB of 6.4 usable
-    with pytest.raises(HomesTooLarge, match=r"4 homes need 3.91 GiB \(~1,000 MiB a home.*give at most 2 homes"):
+    with pytest.raises(HomesTooLarge, match=r"4 homes need 3.91 GiB \(~1,000 MiB a home.*give at most 2 homes, or"):
         check_fits(costs, 3 * 2**30)
+
+
+def test_a_run_whose_homes_exceed_the_memory_is_refused_before_its_folder_is_written(tmp_path, capsys, monkeypatch):
+    import benchmark.run_homes as run_homes
+
+    monkeypatch.setattr(run_homes, "available_memory", lambda: 600 * 2**20)  # the homes are built, then weighed
+    err = refused(["--preset", "smoke", "--scenes", "quantico:1-2"], tmp_path / "data", capsys)
+    assert "--scenes: 2 homes need 1.05 GiB (~537 MiB a home: latent cache and goal fields)" in err
+    assert "this machine has 600 MiB available (80% usable): not one home fits: give a coarser" in err
+    assert not (tmp_path / "data" / "vaes").exists()  # refused before any VAE or cache work
 
 
 @pytest.fixture(scope="module")
