@@ -1,4 +1,4 @@
-"""Operator mistakes and broken environments (issue 23, the operations cases): each is the command, its exit code,
+"""Operator mistakes and broken environments: each is the command, its exit code,
 its one-line message and the files and store rows after it.
 
 Real evaluations in the spawned child (blind baselines on a 3-episode benchmark added on an imported two-room
