@@ -295,6 +295,14 @@ def assert_archive_continues_the_study(
     assert {n: old[n] for n in names} == {n: new[n] for n in names}
     table = (root / "studies/tiny/table.md").read_text().replace(str(root), str(root2))
     assert (root2 / "studies/tiny/table.md").read_text() == table
+    root3 = root2.with_name("report-only")  # --report restores first: never an empty table over the archive's
+    assert cli_main(["study", "tiny", "--archive", str(archive), "--report", "--data-root", str(root3)]) == 0
+    capsys.readouterr()
+    assert (
+        (archive / "table.md").read_text()
+        == table.replace(str(root2), str(root3))
+        == (root3 / "studies/tiny/table.md").read_text()
+    )
     assert cli_main(["study", "other", "--archive", str(archive), "--data-root", str(root2)]) == 2
     assert "holds study 'tiny', not 'other'" in capsys.readouterr().err
 

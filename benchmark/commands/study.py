@@ -85,7 +85,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 def handle(args: argparse.Namespace) -> int:
     from astarnav_core.paths import data_root
     from benchmark.study import resolve_spec, run_study, write_all
-    from benchmark.study.archive import adopt_archived_spec, open_archive, save_report
+    from benchmark.study.archive import adopt_archived_spec, open_archive, restore, save_report
 
     root = data_root(args.data_root)
     archive = None
@@ -106,6 +106,9 @@ def handle(args: argparse.Namespace) -> int:
     if archive is not None:
         open_archive(archive, spec)
     if args.report:
+        if archive is not None:  # a report of the archived runs, never an empty one over the archive's
+            for line in restore(archive, spec, root):
+                print(line)
         files = write_all(spec, root)
         if archive is not None:
             save_report(archive, spec, root)
