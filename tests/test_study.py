@@ -62,6 +62,9 @@ def test_an_archive_that_is_not_one_is_refused_and_left_as_it_was(tmp_path, caps
         assert said in capsys.readouterr().err
     assert (notes / "mine.txt").read_text() == "mine" and sorted(p.name for p in notes.iterdir()) == ["mine.txt"]
     assert not (tmp_path / "data").exists()
+    argv = ["study", "tiny", "--archive", str(tmp_path / "new"), "--seeds", "0,0", "--data-root", str(tmp_path / "d")]
+    assert cli_main(argv) == 2 and "seeds must be distinct" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()  # refused settings: no archive folder made
 
 
 def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path):

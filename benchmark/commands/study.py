@@ -104,7 +104,7 @@ def handle(args: argparse.Namespace) -> int:
         scene=args.scene,
     )
     if archive is not None:
-        open_archive(archive, spec)
+        archive = open_archive(archive, spec)
     if args.report:
         if archive is not None:  # a report of the archived runs, never an empty one over the archive's
             for line in restore(archive, spec, root):

@@ -64,7 +64,8 @@ def localised(obj: Any, root: Path) -> Any:
 
 
 def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
-    """The archive folder, made if new; refuses a file, another writer's folder, or an archive of another study."""
+    """The archive folder, made if new once ``spec`` is given (checked only, without it); refuses a file, another
+    writer's folder, or an archive of another study."""
     path = Path(folder).expanduser()
     try:
         check_output_dir(path, "study-archive", overwrite=True)
@@ -77,8 +78,9 @@ def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
             f"--archive {folder} holds study {saved.name!r} with other settings ({', '.join(differ)}): "
             "give the study's own settings, or another archive folder"
         )
-    path.mkdir(parents=True, exist_ok=True)
-    mark_folder(path, "study-archive")
+    if spec is not None:
+        path.mkdir(parents=True, exist_ok=True)
+        mark_folder(path, "study-archive")
     return path
 
 
