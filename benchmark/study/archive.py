@@ -22,7 +22,7 @@ from __future__ import annotations
 import gzip
 import json
 import shutil
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -40,27 +40,28 @@ REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png")
 BOARD_FILE = "board.json.gz"
 
 
+def _map_strings(obj: Any, fn: Callable[[str], str]) -> Any:
+    """``obj`` (JSON: dicts, lists, scalars) with ``fn`` applied to every string in it."""
+    if isinstance(obj, str):
+        return fn(obj)
+    if isinstance(obj, dict):
+        return {k: _map_strings(v, fn) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_map_strings(v, fn) for v in obj]
+    return obj
+
+
 def portable(obj: Any, root: Path) -> Any:
     """``obj`` with every string that names a path under ``root`` rewritten as ``${DATA_ROOT}/...``."""
     prefix = str(Path(root).resolve())
-    if isinstance(obj, str):
-        return ROOT_TOKEN + obj[len(prefix) :] if obj == prefix or obj.startswith(prefix + "/") else obj
-    if isinstance(obj, dict):
-        return {k: portable(v, root) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [portable(v, root) for v in obj]
-    return obj
+    under = lambda t: t == prefix or t.startswith(prefix + "/")  # noqa: E731
+    return _map_strings(obj, lambda t: ROOT_TOKEN + t[len(prefix) :] if under(t) else t)
 
 
 def localised(obj: Any, root: Path) -> Any:
     """The inverse of ``portable``: ``${DATA_ROOT}`` becomes ``root``."""
-    if isinstance(obj, str):
-        return str(Path(root).resolve()) + obj[len(ROOT_TOKEN) :] if obj.startswith(ROOT_TOKEN) else obj
-    if isinstance(obj, dict):
-        return {k: localised(v, root) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [localised(v, root) for v in obj]
-    return obj
+    prefix = str(Path(root).resolve())
+    return _map_strings(obj, lambda t: prefix + t[len(ROOT_TOKEN) :] if t.startswith(ROOT_TOKEN) else t)
 
 
 def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
