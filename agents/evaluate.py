@@ -71,6 +71,7 @@ def play_episodes(
     keep_trajectories: int = 0,
     episode_s: float | None = None,
     on_episode: Callable[[int, dict, dict | None], None] | None = None,
+    on_step: Callable[[], None] | None = None,
     progress: bool = False,
     desc: str = "eval",
 ) -> EvalResult:
@@ -78,9 +79,11 @@ def play_episodes(
     batch; results come back in episode order. ``n_episodes`` defaults to ``len(env.episodes)``.
 
     ``keep_trajectories``: poses and actions of the first K episodes (enough to plot or film them).
-    ``episode_s``: an episode running longer raises AgentFault("episode time limit"). ``on_episode(k, metrics,
-    trajectory or None)`` is called for each counted episode in file order, as soon as it and every episode
-    before it have finished (the leaderboard streams them; with several envs they finish out of order).
+    ``episode_s``: an episode taking more of this process's CPU time raises AgentFault("episode time limit");
+    CPU time, not wall time, so other jobs loading the machine do not fail a slow agent. ``on_step()`` is called
+    after every step of the batch (the evaluator's heartbeat, which catches an agent that blocks).
+    ``on_episode(k, metrics, trajectory or None)`` is called for each counted episode in file order, as soon as it
+    and every episode before it have finished (the leaderboard streams them; several envs finish out of order).
     """
     num = env.num_envs
     n = int(n_episodes or len(env.episodes))
@@ -91,14 +94,16 @@ def play_episodes(
     obs = with_pose(obs, info)
     _call("reset", agent.reset, torch.ones(num, dtype=torch.bool))
     traces = [_start_trace(obs, k) for k in range(num)]
-    started = [time.monotonic()] * num
+    started = [time.process_time()] * num
     streamed = 0  # episodes handed to on_episode so far (in file order)
     bar = tqdm(total=n, desc=desc, unit="ep", disable=not progress, leave=False)
     while len(done) < n:
         with torch.no_grad():
             action = checked_action(_call("act", agent.act, obs), num, env.num_actions)
         obs, _reward, _term, _trunc, info = env.step(action)
-        now = time.monotonic()
+        if on_step is not None:
+            on_step()
+        now = time.process_time()
         for k in range(num):
             traces[k]["actions"].append(int(action[k]))
             traces[k]["xy"].append(info["positions"][k].tolist()[:2])

@@ -32,6 +32,7 @@ from .submission import Submission
 
 __all__ = ["EvalLimits", "EvalResult", "evaluate", "waypoint_goals"]
 
+HEARTBEAT_S = 5.0  # how often a playing child tells the parent it is alive
 EXIT_GRACE_S = 30.0  # how long a finished child may take to exit (close its env) before it is killed
 
 
@@ -39,7 +40,9 @@ EXIT_GRACE_S = 30.0  # how long a finished child may take to exit (close its env
 class EvalLimits:
     """Time limits (seconds) and how many episodes' trajectories to keep for plots."""
 
-    episode_s: float = 600.0  # a 500-step episode, 8 played at once, on a loaded 2-core CPU took over 120 s
+    # CPU seconds one episode may take in the evaluator (a 500-step episode, 8 played at once, takes ~120 s of a
+    # 2-core CPU); the parent also ends a child that finishes no step for this many wall-clock seconds
+    episode_s: float = 600.0
     total_s: float = 4 * 3600.0
     startup_s: float = 600.0
     keep_trajectories: int = 8
@@ -156,8 +159,22 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
         job["keep_trajectories"],
         job["episode_s"],
         on_episode=lambda k, ep, traj: conn.send(("episode", k, ep, traj)),
+        on_step=_Heartbeat(conn),
     )
     conn.send(("done",))
+
+
+class _Heartbeat:
+    """Tells the parent, at most every ``every_s`` seconds, that steps are still finishing."""
+
+    def __init__(self, conn: Any, every_s: float = HEARTBEAT_S) -> None:
+        self.conn, self.every_s, self.last = conn, every_s, time.monotonic()
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if now - self.last >= self.every_s:
+            self.conn.send(("alive",))
+            self.last = now
 
 
 def evaluate(
@@ -242,7 +259,7 @@ def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalR
                 )
             else:
                 result.reason = "episode time limit"
-                result.detail = f"episode {len(result.episodes)} ran past {limits.episode_s:g} s"
+                result.detail = f"episode {len(result.episodes)}: no step finished in {limits.episode_s:g} s"
             return
         try:
             msg = recv.recv()

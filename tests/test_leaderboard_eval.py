@@ -187,9 +187,10 @@ def test_faulty_agent_yields_failure_record_and_board_is_untouched(root, kind, r
 def test_agent_past_its_time_limit_is_killed(root):
     limits = EvalLimits(episode_s=3, total_s=400, startup_s=300, progress=False)
     out = submit(baseline(root, "test-hanging"), "sleepy", BENCH.name, root, limits=limits)
-    # the evaluator's own per-episode limit ended it, not the overall one (400 s) nor the start-up one
+    # the parent's stall watch ended it (a sleeping agent uses no CPU time), not the overall limit (400 s) nor the
+    # start-up one
     assert out.status == "failed" and out.result.reason == "episode time limit"
-    assert out.result.detail == "episode 0 ran past 3 s"
+    assert out.result.detail == "episode 0: no step finished in 3 s"
     assert all(s["name"] != "sleepy" for s in Store.open(root).submissions())
 
 

@@ -67,7 +67,13 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
         "--manifest", default=None, metavar="JSON", help="manifest of a bare checkpoint (default: X.json beside X.pt)"
     )
     add_db_option(p)
-    _add_seconds_option(p, "--episode-timeout", EvalLimits.MIN_EPISODE_S, EvalLimits.episode_s, "one episode")
+    _add_seconds_option(
+        p,
+        "--episode-timeout",
+        EvalLimits.MIN_EPISODE_S,
+        EvalLimits.episode_s,
+        "one episode (of the evaluator's CPU time, so other jobs do not fail an agent; a blocked step fails)",
+    )
     _add_seconds_option(p, "--timeout", EvalLimits.MIN_TOTAL_S, EvalLimits.total_s, "the whole evaluation")
     p.add_argument("--seed", type=seed_int, default=0, help=f"evaluation seed, 0..{SEED_MAX} (default 0)")
 
