@@ -8,5 +8,6 @@ from rich.console import Console
 
 
 def console() -> Console:
-    """A console at least 140 columns wide (rich falls back to 80 when stdout is not a terminal)."""
-    return Console(width=max(140, shutil.get_terminal_size((140, 40)).columns))
+    """A console at least 180 columns wide (rich falls back to 80 when stdout is not a terminal; the leaderboard
+    table has 12 columns)."""
+    return Console(width=max(180, shutil.get_terminal_size((180, 40)).columns))

@@ -92,6 +92,7 @@ def write_manifest(
         | ({"scenes": list(cfg.scenes)} if cfg.multi_home else {}),
         eval_waypoints=waypoints_at_test(cfg.curriculum),
         inputs=cfg.inputs,
+        trained_on=list(cfg.scenes),
     )
     manifest.save(run_dir / "manifest.json")
     return manifest
@@ -126,7 +127,8 @@ def submission_name(run_dir: Path, name: str, root: Path) -> str:
     return f"{name}-{sub.manifest.training_steps}"
 
 
-def record_baselines(bench: str, root: Path, episodes: int, sensor: int) -> list[str]:
-    """The random and A* oracle entries beside a run's (evaluated once per benchmark and episode count)."""
+def record_baselines(bench: str, root: Path, episodes: int | None, sensor: int) -> list[str]:
+    """The random and A* oracle entries beside a run's (evaluated once per benchmark and episode count; ``episodes``
+    None: all of the benchmark's)."""
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)
     return [o.message for o in submit_baselines(bench, root, limits=limits, sensor_size=sensor)]

@@ -22,6 +22,7 @@ from astarnav_core.atomic import write_json
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
 from benchmark.presets import OBS_MODES, ExperimentPreset
+from leaderboard.held_out import check_trainable
 
 CONFIG_VERSION = 3
 TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
@@ -76,6 +77,7 @@ class RunConfig:
             check_name(home, "scene name")
         if scenes[0] != self.scene or len(set(scenes)) != len(scenes):
             raise RunConfigError(f"scenes {list(scenes)}: distinct homes, the first the run's scene {self.scene!r}")
+        check_trainable(scenes)  # a home a benchmark holds out is refused for every run, new or resumed
         if self.homes is not None:
             object.__setattr__(self, "homes", tuple(dict(h) for h in self.homes))
             if [h.get("scene") for h in self.homes] != list(scenes):

@@ -4,13 +4,14 @@ can be built, before anything is written."""
 
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name, scenes_dir
-from scene_import.families import family_of, scene_family_names
+from scene_import.families import family_of, scene_family_names, scenes_label
+
+__all__ = ["SceneSpecError", "check_homes_exist", "parse_scenes", "scenes_label"]
 
 _RANGE = re.compile(r"^(?P<a>\d+)-(?P<b>\d+)$")
 
@@ -46,20 +47,6 @@ def parse_scenes(spec: str) -> tuple[str, ...]:
     if repeated:
         raise SceneSpecError(f"--scenes {spec}: {', '.join(repeated)} given more than once")
     return names
-
-
-def scenes_label(scenes: tuple[str, ...]) -> str:
-    """What a run name says of its homes: the one home's name, ``FAMILY-A-B`` for consecutive seeds of one family,
-    else the first home, the count and a hash of the list (``quantico-0-3homes-1a2b3c``)."""
-    if len(scenes) == 1:
-        return scenes[0]
-    fams = [family_of(s) for s in scenes]
-    if all(fams) and len({f[0] for f in fams}) == 1:  # type: ignore[index]
-        seeds = [f[1] for f in fams]  # type: ignore[index]
-        if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-            return f"{fams[0][0]}-{seeds[0]}-{seeds[-1]}"  # type: ignore[index]
-    digest = hashlib.sha256(",".join(scenes).encode()).hexdigest()[:6]
-    return f"{scenes[0]}-{len(scenes)}homes-{digest}"
 
 
 def check_homes_exist(scenes: tuple[str, ...], root: Path, spec: str) -> None:

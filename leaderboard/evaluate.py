@@ -2,7 +2,8 @@
 
 The child builds the benchmark's env and the agent from the registry's factory for the manifest's
 kind, plays every test episode greedily with the one evaluation loop (``agents.evaluate.play_episodes``, the
-loop ``benchmark run`` uses in process) and streams one message per finished episode. The parent
+loop ``benchmark run`` uses in process) and streams one message per finished episode. A benchmark of several
+homes is played home by home in its order, one home's env at a time, into one result. The parent
 watches the clock: a child that raises, returns an invalid or NaN action, runs past a limit or dies
 yields a failure (reason + detail) instead of results. What is the operator's or the submission's mistake (a
 seed out of range, a total limit that runs out before the child is ready, files that do not fit together) is
@@ -77,15 +78,27 @@ class _Refused(Exception):
     """The submission itself is unusable (user error): no failure row, a clear error in the parent."""
 
 
-def waypoint_goals(job: dict[str, Any]) -> dict[str, Any]:
-    """``goal_provider`` for a WP-N agent (its N A* waypoints, deterministic per episode), else nothing."""
+def waypoint_goals(job: dict[str, Any], scene: str) -> dict[str, Any]:
+    """``goal_provider`` for a WP-N agent on ``scene`` (its N A* waypoints, deterministic per episode), else
+    nothing."""
     n = int(job["manifest"].get("eval_waypoints") or 0)
     if n == 0:
         return {}
     from curricula import WaypointCurriculum
     from scene_import.bundle import SceneBundle
 
-    return {"goal_provider": WaypointCurriculum(SceneBundle.load(job["scene"], job["data_root"]).navmap, n)}
+    return {"goal_provider": WaypointCurriculum(SceneBundle.load(scene, job["data_root"]).navmap, n)}
+
+
+def play_plan(prepared: PreparedBenchmark, n: int) -> list[dict[str, Any]]:
+    """The homes the child plays, in benchmark order, each with its file and how many of its episodes: the first
+    ``n`` of the benchmark (home by home)."""
+    plan, left = [], n
+    for scene, path, count in prepared.home_files():
+        if left > 0:
+            plan.append({"scene": scene, "episodes_path": str(path), "n": min(count, left)})
+        left -= count
+    return plan
 
 
 def _child(conn: Any, job: dict[str, Any]) -> None:
@@ -106,23 +119,13 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
         conn.close()
 
 
-def _play(conn: Any, job: dict[str, Any]) -> None:
-    import importlib
-
-    import torch
-
-    from agents.evaluate import play_episodes
-
-    from .submission import load_weights
-
-    torch.set_num_threads(1)
+def _load(job: dict[str, Any], home: dict[str, Any], weights: dict[str, Any] | None) -> tuple[Any, Any]:
+    """One home's env and the agent for it (the operator's or submission's mistakes refused, others a fault)."""
     m = job["manifest"]
     try:
-        for module in job["imports"]:  # the modules that registered the env id (a spawned child starts bare)
-            importlib.import_module(module)
         env = resolve(job["env_factory"])(
-            scene=job["scene"],
-            episodes=job["episodes_path"],
+            scene=home["scene"],
+            episodes=home["episodes_path"],
             split=job["split"],
             num_envs=job["num_envs"],
             sensor_width=m["sensor_width"],
@@ -131,9 +134,8 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
             seed=job["seed"],
             obs_mode=job["obs_mode"],
             env_id=job["env_id"],
-            **waypoint_goals(job),
+            **waypoint_goals(job, home["scene"]),
         )
-        weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
         ctx = {
             "checkpoint": job["checkpoint"],
             "weights": weights,
@@ -146,22 +148,58 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
         raise _Refused(str(exc)) from exc
     except Exception as exc:
         raise AgentFault("load failed", trace_of(exc)) from exc
-    n = job["n_episodes"]
-    if n > len(env.episodes):
-        raise AgentFault("load failed", f"the env holds {len(env.episodes)} episodes, the benchmark needs {n}")
-    conn.send(("ready", n))
-    # a non-train split plays the file's episodes in order (tasks.make_env); reset(seed) starts at the first
-    play_episodes(
-        env,
-        agent,
-        n,
-        job["seed"],
-        job["keep_trajectories"],
-        job["episode_s"],
-        on_episode=lambda k, ep, traj: conn.send(("episode", k, ep, traj)),
-        on_step=_Heartbeat(conn),
-    )
+    if home["n"] > len(env.episodes):
+        raise AgentFault(
+            "load failed",
+            f"the env of {home['scene']} holds {len(env.episodes)} episodes, the benchmark needs {home['n']}",
+        )
+    return env, agent
+
+
+def _play(conn: Any, job: dict[str, Any]) -> None:
+    """Play the homes of ``job["homes"]`` in order, one env at a time (built, played, closed); every episode is
+    streamed with its index in the benchmark, and with several homes its id is ``<home>/<episode id>``. The
+    trajectories kept are the first home's."""
+    import importlib
+
+    import torch
+
+    from .submission import load_weights
+
+    torch.set_num_threads(1)
+    try:
+        for module in job["imports"]:  # the modules that registered the env id (a spawned child starts bare)
+            importlib.import_module(module)
+        weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
+    except AstarNavError as exc:
+        raise _Refused(str(exc)) from exc
+    except Exception as exc:
+        raise AgentFault("load failed", trace_of(exc)) from exc
+    several, offset = len(job["homes"]) > 1, 0
+    for k, home in enumerate(job["homes"]):
+        env, agent = _load(job, home, weights)
+        conn.send(("ready", job["n_episodes"]) if k == 0 else ("alive",))
+        try:
+            _play_home(conn, job, env, agent, home, offset, several, job["keep_trajectories"] if k == 0 else 0)
+        finally:
+            env.close()
+        offset += home["n"]
     conn.send(("done",))
+
+
+def _play_home(
+    conn: Any, job: dict[str, Any], env: Any, agent: Any, home: dict[str, Any], offset: int, several: bool, keep: int
+) -> None:
+    """One home's episodes through the one evaluation loop, streamed to the parent."""
+    from agents.evaluate import play_episodes
+
+    def send(k: int, ep: dict[str, Any], traj: dict[str, Any] | None) -> None:
+        if several:
+            ep = ep | {"episode_id": f"{home['scene']}/{ep['episode_id']}"}
+        conn.send(("episode", offset + k, ep, traj))
+
+    # a non-train split plays the file's episodes in order (tasks.make_env); reset(seed) starts at the first
+    play_episodes(env, agent, home["n"], job["seed"], keep, job["episode_s"], on_episode=send, on_step=_Heartbeat(conn))
 
 
 class _Heartbeat:
@@ -196,8 +234,7 @@ def evaluate(
         "obs_mode": "rgb+depth" if kind.visual else "state_dict",  # pointgoal and heading only: no rendering
         "env_id": prepared.bench.env_id,
         "imports": [env_module],
-        "scene": prepared.bench.scene,
-        "episodes_path": str(prepared.episodes_path),
+        "homes": play_plan(prepared, n),
         "split": prepared.bench.split,
         "data_root": None if prepared.data_root is None else str(prepared.data_root),
         "manifest": sub.manifest.to_dict(),

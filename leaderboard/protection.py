@@ -22,7 +22,7 @@ from .errors import LeaderboardError
 
 @dataclass(frozen=True)
 class Pin:
-    """A benchmark's pinned episode file and the hash it must keep."""
+    """A benchmark's pinned episode file and the hash it must keep (several homes: the pin over all their files)."""
 
     bench: BenchmarkDef
     path: Path
@@ -46,11 +46,11 @@ def pinned_files(root: str | Path | None = None) -> list[Pin]:
             rows = {b.name: row for b in benches if (row := store.benchmark(b.name)) is not None}
     pins = []
     for bench in benches:
-        path = bench.episodes_path(root).resolve()
-        if bench.name in rows:
-            pins.append(Pin(bench, path, rows[bench.name]["episodes_sha256"], "the leaderboard"))
-        elif bench.episodes_sha256:
-            pins.append(Pin(bench, path, bench.episodes_sha256, "its definition"))
+        for _, path in bench.episode_files(root):  # a benchmark of several homes: each home's file, one pin
+            if bench.name in rows:
+                pins.append(Pin(bench, path.resolve(), rows[bench.name]["episodes_sha256"], "the leaderboard"))
+            elif bench.episodes_sha256:
+                pins.append(Pin(bench, path.resolve(), bench.episodes_sha256, "its definition"))
     return pins
 
 
@@ -86,8 +86,8 @@ def check_scene_replaceable(scene: str, root: str | Path | None = None, source: 
     if rebuilds_same_scene(scene, root, source):
         return
     for bench in all_benchmarks(root):
-        held_out = bench.episodes_path(root)
-        if bench.scene == scene and held_out.exists():
+        held_out = bench.episodes_path(root, scene)
+        if scene in bench.homes and held_out.exists():
             again = rebuild_command(scene, read_meta(scenes_dir(root) / scene))
             raise LeaderboardError(
                 f"scene {scene!r} holds the held-out episodes of benchmark {bench.name!r} ({held_out}); "

@@ -118,6 +118,20 @@ class Entry:
         """A policy's input profile (agents.policy.inputs; "default" for manifests that predate it), else "-"."""
         return str(self.manifest.get("inputs") or "default") if self.kind == "policy" else "-"
 
+    @property
+    def homes(self) -> list[str]:
+        """The homes it trained in: the manifest's ``trained_on``; an older policy entry's recorded scene(s)."""
+        extra = self.manifest.get("extra") or {}
+        scene = [extra["scene"]] if isinstance(extra.get("scene"), str) else []
+        return list(self.manifest.get("trained_on") or extra.get("scenes") or scene)
+
+    @property
+    def trained_on(self) -> str:
+        """``homes`` named compactly (``gibson-quantico-0-3``), "-" for none (baselines)."""
+        from scene_import.families import scenes_label
+
+        return scenes_label(tuple(self.homes)) if self.homes else "-"
+
 
 def plugin_metric_keys(rows: Sequence[dict[str, Any]]) -> set[str]:
     """The metrics that plugins recorded for every one of ``rows`` (beyond the store's own columns)."""
@@ -242,7 +256,9 @@ COLUMNS = (
     "wall time",
     "curriculum",
     "inputs",
+    "trained on",
 )
+LEFT_COLUMNS = {"name", "agent", "curriculum", "inputs", "trained on"}
 
 
 def table_rows(entries: Sequence[Entry]) -> list[list[str]]:
@@ -258,6 +274,7 @@ def table_rows(entries: Sequence[Entry]) -> list[list[str]]:
             format_duration(e.wall_time_s),
             e.curriculum,
             e.inputs,
+            e.trained_on,
         ]
         for e in entries
     ]
@@ -269,7 +286,7 @@ def rich_table(entries: Sequence[Entry], title: str):
 
     table = Table(title=title, caption=f"means ± 95% CI half-width over episodes; ranked by {ranking_rule()}")
     for col in COLUMNS:
-        table.add_column(col, justify="left" if col in ("name", "agent", "curriculum", "inputs") else "right")
+        table.add_column(col, justify="left" if col in LEFT_COLUMNS else "right")
     for row in table_rows(entries):
         table.add_row(*row)
     return table

@@ -17,10 +17,10 @@ from astarnav_core.atomic import atomic_dir
 from astarnav_core.metric_spec import spec_of
 from astarnav_core.paths import data_root
 
-from .benchmarks import get_benchmark
+from .benchmarks import get_benchmark, where_played
 from .errors import LeaderboardError
 from .headroom import headroom
-from .ranking import COLUMNS, Entry, Estimate, entry_groups, leaderboard, ranking_rule, table_rows
+from .ranking import COLUMNS, LEFT_COLUMNS, Entry, Estimate, entry_groups, leaderboard, ranking_rule, table_rows
 from .store import Store
 from .submit import artifacts_dir
 
@@ -32,7 +32,6 @@ th { background: #f0f3f7; } td.l, th.l { text-align: left; }
 tr.entry:nth-child(even) { background: #fafafa; } .muted { color: #777; font-size: 13px; }
 img { max-width: 520px; border: 1px solid #ddd; margin: 6px; }
 """
-LEFT = {"name", "agent", "curriculum", "inputs"}
 
 
 def html_page(title: str, body: str) -> str:
@@ -47,7 +46,7 @@ def _entry_slug(e: Entry) -> str:
 
 
 def _table(entries: list[Entry]) -> str:
-    head = "".join(f'<th class="{"l" if c in LEFT else ""}">{html.escape(c)}</th>' for c in COLUMNS)
+    head = "".join(f'<th class="{"l" if c in LEFT_COLUMNS else ""}">{html.escape(c)}</th>' for c in COLUMNS)
     rows = []
     for e, cells in zip(entries, table_rows(entries), strict=False):
         tds = []
@@ -55,7 +54,7 @@ def _table(entries: list[Entry]) -> str:
             text = html.escape(cell)
             if col == "name":
                 text = f'<a href="entries/{_entry_slug(e)}.html">{text}</a>'
-            tds.append(f'<td class="{"l" if col in LEFT else ""}">{text}</td>')
+            tds.append(f'<td class="{"l" if col in LEFT_COLUMNS else ""}">{text}</td>')
         rows.append(f'<tr class="entry" id="{_entry_slug(e)}" data-name="{html.escape(e.name)}">{"".join(tds)}</tr>')
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n" + "\n".join(rows) + "\n</tbody></table>"
 
@@ -83,7 +82,7 @@ def _index(store: Store, entries: list[Entry], benchmarks: list[str], studies: l
         parts.append(f'<h2 id="{html.escape(bench)}">{html.escape(bench)}</h2>')
         if rec:
             parts.append(
-                f'<p class="muted">scene {html.escape(rec["scene"])}, {rec["n_episodes"]} test episodes, '
+                f'<p class="muted">{html.escape(where_played(rec))}, {rec["n_episodes"]} test episodes, '
                 f"episode file sha256 <code>{rec['episodes_sha256'][:16]}</code></p>"
             )
         parts.append(f'<p class="muted">{html.escape(headroom(entries, bench).line())}</p>')
@@ -170,6 +169,7 @@ def _entry_page(store: Store, e: Entry, images: dict[str, str], videos: list[str
         ("VAE", m.get("vae")),
         ("curriculum", e.curriculum),
         ("agent inputs", e.inputs),
+        ("trained on", ", ".join(e.homes) or "-"),
         ("training steps", m.get("training_steps")),
         ("wall time (s)", m.get("wall_time_s")),
         ("seed", m.get("seed")),

@@ -46,6 +46,7 @@ class Manifest:
     extra: dict[str, Any] = field(default_factory=dict)
     eval_waypoints: int = 0  # WP-N agents: tested with N A* waypoints (the paper's protocol), ranked apart
     inputs: str = "default"  # the policy's input profile (agents.policy.inputs): "default" or "paper"; a label
+    trained_on: list[str] = field(default_factory=list)  # the homes it trained in (a label; baselines: none)
 
     MAX_WAYPOINTS = 10
 
@@ -91,6 +92,8 @@ class Manifest:
                 f"{where}: eval_waypoints = {m.eval_waypoints} must be 0 (the final goal "
                 f"alone) or 2..{cls.MAX_WAYPOINTS} (a WP-N agent's A* waypoints)"
             )
+        if not isinstance(m.trained_on, list) or not all(isinstance(h, str) for h in m.trained_on):
+            raise SubmissionRefused(f"{where}: manifest 'trained_on' must be a list of scene names")
         if not isinstance(m.artifacts, dict) or not all(isinstance(v, str) for v in m.artifacts.values()):
             raise SubmissionRefused(f"{where}: manifest 'artifacts' must map names to relative paths")
         return m

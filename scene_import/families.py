@@ -3,11 +3,13 @@
 The procedural homes (``quantico``, ``pleasant``) and the Gibson-scale ones (``gibson-quantico``,
 ``gibson-pleasant``) register here; a separate package adds a family with
 ``@register_scene_family(name)`` in a module named by an entry point of the ``astar_nav_bench.scenes`` group.
-A builder is ``build(seed, name=None, data_root=None, overwrite=False) -> SceneBundle``.
+A builder is ``build(seed, name=None, data_root=None, overwrite=False) -> SceneBundle``. ``scenes_label`` names a
+list of homes compactly (run names, the leaderboard's ``trained on`` column).
 """
 
 from __future__ import annotations
 
+import hashlib
 import re
 from collections.abc import Callable
 from functools import partial
@@ -48,6 +50,20 @@ def family_of(scene: str) -> tuple[str, int] | None:
     if match is None or match.group("family") not in SCENE_FAMILIES:
         return None
     return match.group("family"), int(match.group("seed"))
+
+
+def scenes_label(scenes: tuple[str, ...]) -> str:
+    """What a run name says of its homes: the one home's name, ``FAMILY-A-B`` for consecutive seeds of one family,
+    else the first home, the count and a hash of the list (``quantico-0-3homes-1a2b3c``)."""
+    if len(scenes) == 1:
+        return scenes[0]
+    fams = [family_of(s) for s in scenes]
+    if all(fams) and len({f[0] for f in fams}) == 1:  # type: ignore[index]
+        seeds = [f[1] for f in fams]  # type: ignore[index]
+        if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+            return f"{fams[0][0]}-{seeds[0]}-{seeds[-1]}"  # type: ignore[index]
+    digest = hashlib.sha256(",".join(scenes).encode()).hexdigest()[:6]
+    return f"{scenes[0]}-{len(scenes)}homes-{digest}"
 
 
 def _procedural(

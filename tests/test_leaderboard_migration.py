@@ -139,7 +139,7 @@ def test_a_version_1_file_is_migrated_on_open_with_a_backup(tmp_path):
 def test_the_ranking_of_a_migrated_file_is_the_ranking_of_the_same_results(tmp_path):
     """Same entries, order, groups and cells as a store made now from the same episodes; the columns as before."""
     assert COLUMNS == ("#", "name", "agent", "SPL", "success", "SoftSPL", "episodes", "train steps", "wall time",
-                       "curriculum", "inputs")  # fmt: skip
+                       "curriculum", "inputs", "trained on")  # fmt: skip
     write_v1(tmp_path / "old.sqlite")
     fresh = Store(tmp_path / "new.sqlite")
     fresh.register_benchmark(BENCH, "scene-0", "/x/test.json.gz", SHA_EP, 40, {"max_steps": 500})

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from astarnav_core.errors import AstarNavError
+from astarnav_core.paths import data_root
 from benchmark.console import console as make_console
+from benchmark.record import record_baselines
 from benchmark.validate import positive_int
 from leaderboard import Store, build_site, get_benchmark, leaderboard, rich_table
 from leaderboard.custom import TEST_EPISODES, add_benchmark
@@ -81,9 +84,37 @@ def add_handler(args: argparse.Namespace) -> int:
     return 0
 
 
+def baselines_handler(args: argparse.Namespace) -> int:
+    """Prepare a benchmark (its scenes and episode files, pinned) and rank the random and A* oracle baselines."""
+    if not args.benchmark:
+        raise AstarNavError("benchmark leaderboard baselines: name the benchmark with --benchmark NAME")
+    bench = get_benchmark(args.benchmark, args.data_root)
+    for line in record_baselines(bench.name, data_root(args.data_root), args.episodes, args.sensor):
+        print(f"baseline {line}")
+    return 0
+
+
+def register_baselines(verbs: argparse._SubParsersAction) -> None:
+    """``benchmark leaderboard baselines --benchmark NAME [--episodes N]``."""
+    p = verbs.add_parser(
+        "baselines",
+        parents=[action_parser()],
+        help="prepare a benchmark and rank its random and A* oracle baselines",
+        description=baselines_handler.__doc__,
+    )
+    p.add_argument("--benchmark", default=argparse.SUPPRESS, metavar="NAME", help="the benchmark")
+    p.add_argument(
+        "--episodes", type=positive_int, default=None, metavar="N", help="only its first N episodes (default all)"
+    )
+    p.add_argument("--sensor", type=positive_int, default=64, metavar="PX", help="their sensor size (default 64)")
+    p.set_defaults(func=baselines_handler)
+
+
 def register_add(p: argparse.ArgumentParser) -> None:
-    """``benchmark leaderboard add NAME --scene SCENE [--episodes N --seed S]``."""
+    """``benchmark leaderboard add NAME --scene SCENE [--episodes N --seed S]`` and ``benchmark leaderboard
+    baselines``."""
     verbs = p.add_subparsers(dest="leaderboard_verb", metavar="ACTION")
+    register_baselines(verbs)
     # options the parent parser also has: SUPPRESS keeps a value given before ``add`` from being reset
     add = verbs.add_parser(
         "add",
