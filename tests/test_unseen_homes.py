@@ -15,9 +15,8 @@ import pytest
 
 from benchmark.cli import main as cli_main
 from benchmark.presets import get_preset
-from benchmark.record import record_baselines
 from benchmark.run_config import RunConfig
-from leaderboard import BenchmarkDef, EvalLimits, LeaderboardError, Manifest, Store, build_site, leaderboard, submit
+from leaderboard import BenchmarkDef, EvalLimits, LeaderboardError, Store, build_site, leaderboard, submit
 from leaderboard.benchmarks import _BENCHMARKS, episode_set_sha256, get_benchmark, register_benchmark_def
 from leaderboard.held_out import HeldOutHome, check_trainable, free_seeds
 from leaderboard.protection import check_not_benchmark_file, check_scene_replaceable
@@ -25,7 +24,7 @@ from leaderboard.ranking import Entry
 from leaderboard.registry import agent_kinds, register_kind
 from scene_import.bundle import sha256_file
 from tasks.episodes import load_episodes
-from tests.test_leaderboard_eval import FieldAgent
+from tests.test_leaderboard_eval import FieldAgent, baseline
 
 HOMES = ("quantico-90", "quantico-91")
 BENCH = BenchmarkDef("unseen-test-v1", HOMES[0], "quantico", 90, n_episodes=3, episode_seed=5, held_out_homes=HOMES)
@@ -53,19 +52,18 @@ def root(tmp_path_factory):
     _BENCHMARKS.pop(BENCH.name)
 
 
-def manifest_folder(root, name: str, **fields):
-    folder = root / "subs" / name
-    folder.mkdir(parents=True, exist_ok=True)
-    Manifest(agent_kind="unseen-seeing", sensor_width=32, sensor_height=32, **fields).save(folder / "manifest.json")
+def trained_on(folder, homes: list[str]):
+    """``folder``'s manifest, now saying it trained in ``homes``."""
+    manifest = json.loads((folder / "manifest.json").read_text()) | {"trained_on": homes}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
     return folder
 
 
 def test_evaluation_plays_every_home_in_order_with_home_named_ids(root):
-    out = submit(manifest_folder(root, "seeing"), "seeing", BENCH.name, root, limits=LIMITS)
-    assert out.status == "ranked", out.message
+    out = submit(baseline(root, "unseen-seeing"), "seeing", BENCH.name, root, limits=LIMITS)
     store = Store.open(root)
-    rows = store.episodes(out.submission_id)
-    assert [r["episode_id"] for r in rows] == [f"{home}/{i}" for home in HOMES for i in range(3)]
+    rows = store.episodes(out.submission_id) if out.status == "ranked" else []
+    assert [r["episode_id"] for r in rows] == [f"{home}/{i}" for home in HOMES for i in range(3)], out.message
     files = BENCH.episode_files(root)
     expected = [ep.geodesic_distance for _, path in files for ep in load_episodes(path)]
     assert [r["geodesic_distance"] for r in rows] == pytest.approx(expected, abs=1e-4)
@@ -76,7 +74,7 @@ def test_evaluation_plays_every_home_in_order_with_home_named_ids(root):
     trajs = store.trajectories(out.submission_id)  # the first home's, drawn on its navmap
     assert [t["episode"] for t in trajs] == [0, 1, 2]
     partial = submit(
-        manifest_folder(root, "seeing", seed=1), "seeing-4", BENCH.name, root, limits=replace(LIMITS, max_episodes=4)
+        baseline(root, "unseen-seeing", seed=1), "seeing-4", BENCH.name, root, limits=replace(LIMITS, max_episodes=4)
     )
     ids = [r["episode_id"] for r in store.episodes(partial.submission_id)]
     assert ids == ["quantico-90/0", "quantico-90/1", "quantico-90/2", "quantico-91/0"]
@@ -94,7 +92,7 @@ def test_pin_covers_every_home_and_a_changed_home_is_refused(root):
     second.write_bytes(gzip.compress(json.dumps(doc).encode()))
     try:
         with pytest.raises(LeaderboardError, match=f"{second}: episode file .* was changed"):
-            submit(manifest_folder(root, "other", seed=2), "other", BENCH.name, root, limits=LIMITS)
+            submit(baseline(root, "unseen-seeing", seed=2), "other", BENCH.name, root, limits=LIMITS)
     finally:
         second.write_bytes(original)
     for _, path in files:
@@ -120,10 +118,11 @@ def test_run_naming_a_held_out_home_is_refused(root, capsys):
 
 def test_board_and_site_show_the_homes_an_entry_trained_on(root, capsys, tmp_path):
     homes = ["quantico-0", "quantico-1", "quantico-2"]
-    out = submit(manifest_folder(root, "multi", seed=3, trained_on=homes), "multi", BENCH.name, root, limits=LIMITS)
+    out = submit(trained_on(baseline(root, "unseen-seeing", seed=3), homes), "multi", BENCH.name, root, limits=LIMITS)
     assert out.status == "ranked", out.message
-    lines = record_baselines(BENCH.name, root, 6, 32)
-    assert all("ranked on" in line for line in lines), lines
+    argv = ["leaderboard", "baselines", "--benchmark", BENCH.name, "--sensor", "32", "--data-root", str(root)]
+    assert cli_main(argv) == 0  # benchmark.record.record_baselines: random and A* oracle
+    assert capsys.readouterr().out.count("ranked on unseen-test-v1") == 2
     entries = {e.name: e for e in leaderboard(Store.open(root), BENCH.name)}
     assert entries["multi"].trained_on == "quantico-0-2" and entries["random"].trained_on == "-"
     assert entries["oracle-astar"].estimates["spl"].mean > 0.8
@@ -153,3 +152,4 @@ def test_built_in_unseen_benchmark_is_five_reserved_gibson_homes():
     assert free_seeds("gibson-quantico") == "0-99, 105 and up"
     v2 = get_benchmark("pointnav-quantico-v2")  # one-home benchmarks keep their one scene and protocol
     assert v2.homes == ("gibson-quantico-0",) and "homes" not in v2.protocol()
+    assert episode_set_sha256([("gibson-quantico-0", "ab" * 32)]) == "ab" * 32  # its pin: the file's own sha256
