@@ -80,6 +80,15 @@ def test_evaluation_plays_every_home_in_order_with_home_named_ids(root):
     assert ids == ["quantico-90/0", "quantico-90/1", "quantico-90/2", "quantico-91/0"]
 
 
+def test_eval_plays_the_homes_and_records_nothing(root, tmp_path):
+    out, before = tmp_path / "eval.json", len(Store.open(root).submissions())
+    argv = ["eval", str(baseline(root, "unseen-seeing", seed=4)), "--benchmark", BENCH.name, "--episodes", "4"]
+    assert cli_main([*argv, "--json", str(out), "--data-root", str(root)]) == 0
+    ids = [e["episode_id"] for e in json.loads(out.read_text())["episodes"]]
+    assert ids == ["quantico-90/0", "quantico-90/1", "quantico-90/2", "quantico-91/0"]
+    assert len(Store.open(root).submissions()) == before
+
+
 def test_pin_covers_every_home_and_a_changed_home_is_refused(root):
     files = BENCH.episode_files(root)
     store = Store.open(root)
