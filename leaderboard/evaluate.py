@@ -12,10 +12,12 @@ raised instead, and nothing is recorded. The child dies with its parent (``astar
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -119,10 +121,21 @@ def _child(conn: Any, job: dict[str, Any]) -> None:
         conn.close()
 
 
-def _load(job: dict[str, Any], home: dict[str, Any], weights: dict[str, Any] | None) -> tuple[Any, Any]:
-    """One home's env and the agent for it (the operator's or submission's mistakes refused, others a fault)."""
-    m = job["manifest"]
+@contextlib.contextmanager
+def _loading() -> Iterator[None]:
+    """While env and agent load: the operator's or the submission's mistakes are refused, the rest is a fault."""
     try:
+        yield
+    except AstarNavError as exc:
+        raise _Refused(str(exc)) from exc
+    except Exception as exc:
+        raise AgentFault("load failed", trace_of(exc)) from exc
+
+
+def _load(job: dict[str, Any], home: dict[str, Any], weights: dict[str, Any] | None) -> tuple[Any, Any]:
+    """One home's env and the agent for it."""
+    m = job["manifest"]
+    with _loading():
         env = resolve(job["env_factory"])(
             scene=home["scene"],
             episodes=home["episodes_path"],
@@ -144,10 +157,6 @@ def _load(job: dict[str, Any], home: dict[str, Any], weights: dict[str, Any] | N
             "data_root": job["data_root"],
         }
         agent = resolve(job["agent_factory"])(env, m, ctx)
-    except AstarNavError as exc:
-        raise _Refused(str(exc)) from exc
-    except Exception as exc:
-        raise AgentFault("load failed", trace_of(exc)) from exc
     if home["n"] > len(env.episodes):
         raise AgentFault(
             "load failed",
@@ -167,21 +176,16 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
     from .submission import load_weights
 
     torch.set_num_threads(1)
-    try:
+    with _loading():
         for module in job["imports"]:  # the modules that registered the env id (a spawned child starts bare)
             importlib.import_module(module)
         weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
-    except AstarNavError as exc:
-        raise _Refused(str(exc)) from exc
-    except Exception as exc:
-        raise AgentFault("load failed", trace_of(exc)) from exc
     several, offset = len(job["homes"]) > 1, 0
     for k, home in enumerate(job["homes"]):
         env, agent = _load(job, home, weights)
         conn.send(("ready", job["n_episodes"]) if k == 0 else ("alive",))
-        try:
-            _play_home(conn, job, env, agent, home, offset, several, job["keep_trajectories"] if k == 0 else 0)
-        finally:
+        _play_home(conn, job, env, agent, home, offset, several, job["keep_trajectories"] if k == 0 else 0)
+        if k + 1 < len(job["homes"]):  # closed before the next home's is built; the last closes as the child exits
             env.close()
         offset += home["n"]
     conn.send(("done",))
