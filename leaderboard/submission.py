@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from astarnav_core.atomic import write_json
+from astarnav_core.errors import AstarNavError
+from astarnav_core.paths import check_name
 from scene_import.bundle import sha256_file
 
 from .errors import SubmissionRefused
@@ -92,8 +94,7 @@ class Manifest:
                 f"{where}: eval_waypoints = {m.eval_waypoints} must be 0 (the final goal "
                 f"alone) or 2..{cls.MAX_WAYPOINTS} (a WP-N agent's A* waypoints)"
             )
-        if not isinstance(m.trained_on, list) or not all(isinstance(h, str) for h in m.trained_on):
-            raise SubmissionRefused(f"{where}: manifest 'trained_on' must be a list of scene names")
+        _check_homes(m.trained_on, where)
         if not isinstance(m.artifacts, dict) or not all(isinstance(v, str) for v in m.artifacts.values()):
             raise SubmissionRefused(f"{where}: manifest 'artifacts' must map names to relative paths")
         return m
@@ -104,6 +105,17 @@ class Manifest:
     def save(self, path: str | Path) -> Path:
         write_json(Path(path), self.to_dict())
         return Path(path)
+
+
+def _check_homes(homes: Any, where: str) -> None:
+    """``trained_on`` is a list of scene names (shown on the board as they are)."""
+    if not isinstance(homes, list) or not all(isinstance(h, str) for h in homes):
+        raise SubmissionRefused(f"{where}: manifest 'trained_on' = {homes!r} must be a list of scene names")
+    try:
+        for home in homes:
+            check_name(home, "scene name in the manifest's 'trained_on'")
+    except AstarNavError as exc:
+        raise SubmissionRefused(f"{where}: {exc}") from None
 
 
 @dataclass

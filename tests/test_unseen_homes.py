@@ -16,7 +16,17 @@ import pytest
 from benchmark.cli import main as cli_main
 from benchmark.presets import get_preset
 from benchmark.run_config import RunConfig
-from leaderboard import BenchmarkDef, EvalLimits, LeaderboardError, Store, build_site, leaderboard, submit
+from leaderboard import (
+    BenchmarkDef,
+    EvalLimits,
+    LeaderboardError,
+    Manifest,
+    Store,
+    SubmissionRefused,
+    build_site,
+    leaderboard,
+    submit,
+)
 from leaderboard.benchmarks import _BENCHMARKS, episode_set_sha256, get_benchmark, register_benchmark_def
 from leaderboard.held_out import HeldOutHome, check_trainable, free_seeds
 from leaderboard.protection import check_not_benchmark_file, check_scene_replaceable
@@ -153,6 +163,8 @@ def test_old_entries_show_their_scene_or_nothing():
     scenes = {"scene": "gibson-quantico-0", "scenes": ["gibson-quantico-0", "gibson-quantico-1"]}
     assert entry({"agent_kind": "policy", "extra": scenes}).trained_on == "gibson-quantico-0-1"
     assert entry({"agent_kind": "random"}).trained_on == "-"
+    with pytest.raises(SubmissionRefused, match="invalid scene name in the manifest's 'trained_on'"):
+        Manifest.from_dict({"agent_kind": "random", "trained_on": ["[bold]x"]}, "manifest.json")
 
 
 def test_built_in_unseen_benchmark_is_five_reserved_gibson_homes():
