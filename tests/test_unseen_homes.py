@@ -25,6 +25,7 @@ from leaderboard import (
     SubmissionRefused,
     build_site,
     leaderboard,
+    prepare_benchmark,
     submit,
 )
 from leaderboard.benchmarks import _BENCHMARKS, episode_set_sha256, get_benchmark, register_benchmark_def
@@ -102,6 +103,7 @@ def test_eval_plays_the_homes_and_records_nothing(root, tmp_path):
 def test_pin_covers_every_home_and_a_changed_home_is_refused(root):
     files = BENCH.episode_files(root)
     store = Store.open(root)
+    prepare_benchmark(BENCH.name, store, root)  # builds, writes and pins on first use (else checks)
     pinned = store.benchmark(BENCH.name)["episodes_sha256"]
     assert pinned == episode_set_sha256([(home, sha256_file(path)) for home, path in files])
     second = files[1][1]
