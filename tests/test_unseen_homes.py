@@ -16,23 +16,15 @@ import pytest
 from benchmark.cli import main as cli_main
 from benchmark.presets import get_preset
 from benchmark.run_config import RunConfig
-from leaderboard import (
-    BenchmarkDef,
-    EvalLimits,
-    LeaderboardError,
-    Manifest,
-    Store,
-    SubmissionRefused,
-    build_site,
-    leaderboard,
-    prepare_benchmark,
-    submit,
-)
+from leaderboard import BenchmarkDef, Store, build_site, leaderboard, prepare_benchmark, submit
 from leaderboard.benchmarks import _BENCHMARKS, episode_set_sha256, get_benchmark, register_benchmark_def
+from leaderboard.errors import LeaderboardError, SubmissionRefused
+from leaderboard.evaluate import EvalLimits
 from leaderboard.held_out import HeldOutHome, check_trainable, free_seeds
 from leaderboard.protection import check_not_benchmark_file, check_scene_replaceable
 from leaderboard.ranking import Entry
 from leaderboard.registry import agent_kinds, register_kind
+from leaderboard.submission import Manifest
 from scene_import.bundle import sha256_file
 from tasks.episodes import load_episodes
 from tests.test_leaderboard_eval import FieldAgent, baseline
