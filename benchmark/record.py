@@ -100,7 +100,7 @@ def write_manifest(
 
 def record_run(run_dir: Path, cfg: RunConfig, root: Path, episodes: int) -> dict[str, Any] | None:
     """Submit the run and the random / A* oracle baselines on the same ``episodes`` held-out episodes."""
-    bench = benchmark_for(cfg.task, cfg.scene, cfg.env_id, root)
+    bench = cfg.benchmark or benchmark_for(cfg.task, cfg.scene, cfg.env_id, root)
     if bench is None:
         return None
     limits = EvalLimits(max_episodes=episodes, keep_trajectories=TRAJECTORIES)

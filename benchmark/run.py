@@ -51,7 +51,20 @@ RUN_DEFAULTS: dict[str, Any] = {
     "env_id": DEFAULT_ENV_ID,
     "inputs": "default",
 }
-RESUME_CHECKED = ("task", "curriculum", "preset", "seed", "scene", "name", "obs", "env_id", "nproc", "inputs", "scenes")
+RESUME_CHECKED = (
+    "task",
+    "curriculum",
+    "preset",
+    "seed",
+    "scene",
+    "name",
+    "obs",
+    "env_id",
+    "nproc",
+    "inputs",
+    "scenes",
+    "benchmark",
+)
 
 
 def check_task(task: str, curriculum: str, env_id: str = DEFAULT_ENV_ID) -> None:
@@ -63,6 +76,21 @@ def check_task(task: str, curriculum: str, env_id: str = DEFAULT_ENV_ID) -> None
     except CurriculumError:
         raise AstarNavError(f"unknown curriculum {curriculum!r}; curricula: {', '.join(curriculum_names())}") from None
     env_class(env_id)
+
+
+def check_test_benchmark(name: str | None, env_id: str, root: Path) -> str:
+    """``--benchmark NAME``: a benchmark of the run's env id (built in, registered or added on the data root), or
+    "" (none given: the run is tested on its home's own benchmark, where it has one)."""
+    if not name:
+        return ""
+    from leaderboard.benchmarks import get_benchmark
+
+    bench = get_benchmark(name, root)
+    if bench.env_id != env_id:
+        raise AstarNavError(
+            f"--benchmark {name}: its env is {bench.env_id}, the run's {env_id}; give a benchmark of {env_id}"
+        )
+    return bench.name
 
 
 def resolve_init(init: str, root: Path) -> Path:
@@ -161,6 +189,7 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
         nproc=distributed.world().size,
         inputs=opts["inputs"],
         scenes=scenes,
+        benchmark=check_test_benchmark(getattr(args, "benchmark", None), opts["env_id"], root),
     )
     check_cached_env(cfg.obs, cfg.env_id)
     if cfg.multi_home:

@@ -59,6 +59,7 @@ class RunConfig:
     inputs: str = DEFAULT_PROFILE  # an input profile (agents.policy.inputs, ``--inputs``)
     minutes: float | None = None  # ``--minutes``: the wall time the budget was chosen to fit
     scenes: tuple[str, ...] = ()  # the homes trained in, ``scene`` first (empty: ``scene`` alone)
+    benchmark: str = ""  # ``--benchmark``: the leaderboard benchmark the run is tested on ("": its home's own)
     config_version: int = CONFIG_VERSION
     vae: str | None = None
     scene_sha256: str | None = None
@@ -110,6 +111,7 @@ class RunConfig:
             "nproc": self.nproc,
             "inputs": self.inputs,
             "scenes": list(self.scenes),
+            "benchmark": self.benchmark,
         }
 
     @property

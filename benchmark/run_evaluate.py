@@ -1,7 +1,9 @@
 """A trained run's evaluation: its manifest, then the leaderboard's own evaluation when the run counts for a
 benchmark, else greedy test episodes in this process; the same saved policy either way. A multi-home run is
 tested in every training home on that home's test episodes (the first home's through its benchmark, when it has
-one); its result is every home's episodes together, each marked with its ``home``."""
+one); its result is every home's episodes together, each marked with its ``home``. A run given ``--benchmark``
+elsewhere (homes it never trained in) reports that benchmark's evaluation as its test, and each training home's
+test beside it."""
 
 from __future__ import annotations
 
@@ -14,7 +16,8 @@ import torch
 from agents.evaluate import EvalResult, evaluate
 from agents.policy import PolicyAgent
 from agents.policy.inputs import get_input_profile
-from benchmark.record import TRAJECTORIES, record_run, write_manifest
+from astarnav_core.errors import AstarNavError
+from benchmark.record import TRAJECTORIES, benchmark_for, record_run, write_manifest
 from benchmark.run_config import RunConfig
 from benchmark.run_inputs import HomeInputs, RunInputs, rendered_env
 from benchmark.run_train import TrainResult
@@ -61,6 +64,8 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
     first = None
     if board is not None and board.get("episodes"):
         first = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
+    if tested_elsewhere(cfg, root):
+        return _elsewhere(cfg, inputs, trained.checkpoint, root, first, board)
     if not inputs.homes:
         return RunEvaluation(first or evaluate_in_process(cfg, inputs, trained.checkpoint, root), board)
     homes = {}
@@ -68,6 +73,32 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
         played = first if k == 0 and first is not None else None
         homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, trained.checkpoint, root, home)
     return RunEvaluation(pooled(homes), board, homes)
+
+
+def tested_elsewhere(cfg: RunConfig, root: Path) -> bool:
+    """Whether ``--benchmark`` names a benchmark other than the one the run's first home counts for."""
+    return bool(cfg.benchmark) and cfg.benchmark != benchmark_for(cfg.task, cfg.scene, cfg.env_id, root)
+
+
+def _elsewhere(
+    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, board_result: EvalResult | None, board: Any
+) -> RunEvaluation:
+    """A run tested on another benchmark (``--benchmark``, e.g. unseen homes): the board's evaluation is the test;
+    every training home is tested too, in process, on its own test episodes (``homes``). Without the board's
+    result (its evaluation failed) there is no test to report."""
+    if board_result is None:
+        status = board.get("status") if board else "not submitted"
+        raise AstarNavError(
+            f"the evaluation on --benchmark {cfg.benchmark} gave no result ({status}); the run's checkpoints are "
+            f"kept: submit it with `benchmark submit {cfg.name} --benchmark {cfg.benchmark}`"
+        )
+    if inputs.homes:
+        homes = {h.bundle.name: evaluate_in_process(cfg, inputs, checkpoint, root, h) for h in inputs.homes}
+    else:
+        homes = {inputs.bundle.name: evaluate_in_process(cfg, inputs, checkpoint, root)}
+    # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
+    shown = EvalResult(episodes=board_result.episodes, trajectories=next(iter(homes.values())).trajectories)
+    return RunEvaluation(shown, board, homes)
 
 
 def pooled(homes: dict[str, EvalResult]) -> EvalResult:

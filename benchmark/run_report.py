@@ -58,8 +58,9 @@ def report(
         "calibration": calibration.to_dict() if calibration is not None else None,
         "leaderboard": evaluation.board,
     }
-    if evaluation.homes:  # a multi-home run: each home's test and training episodes
+    if evaluation.homes:  # a multi-home run, or one tested elsewhere: each training home's test
         metrics["test_homes"] = {name: r.summary() for name, r in evaluation.homes.items()}
+    if cfg.multi_home:  # and its training episodes per home
         counts = list(trained.home_episodes) + [0] * (len(cfg.scenes) - len(trained.home_episodes))
         metrics["train"]["episodes_per_home"] = dict(zip(cfg.scenes, counts, strict=True))
     write_json(run_dir / "metrics.json", metrics)

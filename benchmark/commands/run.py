@@ -68,6 +68,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="M",
         help="metres between latent-cache nodes (default: the preset's; a whole number of navmap cells)",
     )
+    p.add_argument(
+        "--benchmark",
+        default=None,
+        metavar="NAME",
+        help="the leaderboard benchmark the trained policy is tested on and ranked in (default: its home's own, "
+        "e.g. pointnav-unseen-v1 for homes never trained in); the training homes are tested too",
+    )
     p.add_argument("--name", default=None, help="run folder name under <data_root>/runs/")
     p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
     p.add_argument("--resume", default=None, metavar="RUN", help="continue an existing run folder")

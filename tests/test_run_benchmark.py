@@ -1,0 +1,63 @@
+"""``benchmark run --benchmark NAME``: a run tested and ranked on a benchmark of homes it never trained in (the
+shape of ``pointnav-unseen-v1``, on two cheap procedural homes), its training home tested beside it; bad names
+refused in one line, and ``--resume`` keeps the run's benchmark."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmark.cli import main as cli_main
+from leaderboard import BenchmarkDef, Store, leaderboard
+from leaderboard.benchmarks import _BENCHMARKS, register_benchmark_def
+
+HOMES = ("quantico-93", "quantico-94")
+BENCH = BenchmarkDef("unseen-run-test-v1", HOMES[0], "quantico", 93, n_episodes=1, episode_seed=3, held_out_homes=HOMES)
+RUN = "pointnav-swp10-quantico-1-smoke-s0"
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    register_benchmark_def(BENCH)
+    yield
+    _BENCHMARKS.pop(BENCH.name)
+
+
+def one_line_error(argv: list[str], capsys) -> str:
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+def test_an_unknown_benchmark_is_refused_before_anything_is_written(tmp_path, capsys):
+    root = tmp_path / "data"
+    err = one_line_error(["run", "--preset", "smoke", "--benchmark", "nowhere-v1", "--data-root", str(root)], capsys)
+    assert "unknown benchmark 'nowhere-v1'; known:" in err and "pointnav-unseen-v1" in err
+    assert not (root / "runs").exists() or not any((root / "runs").iterdir())
+
+
+@pytest.mark.slow
+def test_a_run_is_tested_on_the_benchmark_it_names_and_in_its_own_home(tmp_path, capsys):
+    root = tmp_path / "data"
+    argv = ["run", "--preset", "smoke", "--scene", "quantico-1", "--benchmark", BENCH.name, "--data-root", str(root)]
+    assert cli_main(argv) == 0
+    run_dir = root / "runs" / RUN
+    assert json.loads((run_dir / "config.json").read_text())["benchmark"] == BENCH.name
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert [e["episode_id"] for e in metrics["test_episodes"]] == [f"{home}/0" for home in HOMES]
+    assert metrics["leaderboard"]["benchmark"] == BENCH.name and metrics["leaderboard"]["status"] == "ranked"
+    assert list(metrics["test_homes"]) == ["quantico-1"] and metrics["test_homes"]["quantico-1"]["episodes"] == 2
+    assert "episodes_per_home" not in metrics["train"]  # one training home
+    with Store.open(root) as store:
+        rows = {e.name: e for e in leaderboard(store, BENCH.name)}
+    assert set(rows) == {RUN, "random", "oracle-astar"}
+    assert rows[RUN].homes == ["quantico-1"] and rows[RUN].trained_on == "quantico-1"
+    capsys.readouterr()
+    err = one_line_error(
+        ["run", "--resume", RUN, "--benchmark", "pointnav-quantico-v1", "--data-root", str(root)], capsys
+    )
+    assert "--benchmark pointnav-quantico-v1 contradicts the run's benchmark 'unseen-run-test-v1'" in err
