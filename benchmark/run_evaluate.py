@@ -65,13 +65,19 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
     if board is not None and board.get("episodes"):
         first = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
     if tested_elsewhere(cfg, root):
-        return _elsewhere(cfg, inputs, trained.checkpoint, root, first, board)
+        if first is None:  # the board's evaluation is this run's test: without it there is none to report
+            status = board.get("status") if board else "not submitted"
+            raise AstarNavError(
+                f"the evaluation on --benchmark {cfg.benchmark} gave no result ({status}); the run's checkpoints are "
+                f"kept: submit it with `benchmark submit {cfg.name} --benchmark {cfg.benchmark}`"
+            )
+        homes = homes_tested(cfg, inputs, trained.checkpoint, root)
+        # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
+        shown = EvalResult(episodes=first.episodes, trajectories=next(iter(homes.values())).trajectories)
+        return RunEvaluation(shown, board, homes)
     if not inputs.homes:
         return RunEvaluation(first or evaluate_in_process(cfg, inputs, trained.checkpoint, root), board)
-    homes = {}
-    for k, home in enumerate(inputs.homes):
-        played = first if k == 0 and first is not None else None
-        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, trained.checkpoint, root, home)
+    homes = homes_tested(cfg, inputs, trained.checkpoint, root, first)
     return RunEvaluation(pooled(homes), board, homes)
 
 
@@ -80,25 +86,18 @@ def tested_elsewhere(cfg: RunConfig, root: Path) -> bool:
     return bool(cfg.benchmark) and cfg.benchmark != benchmark_for(cfg.task, cfg.scene, cfg.env_id, root)
 
 
-def _elsewhere(
-    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, board_result: EvalResult | None, board: Any
-) -> RunEvaluation:
-    """A run tested on another benchmark (``--benchmark``, e.g. unseen homes): the board's evaluation is the test;
-    every training home is tested too, in process, on its own test episodes (``homes``). Without the board's
-    result (its evaluation failed) there is no test to report."""
-    if board_result is None:
-        status = board.get("status") if board else "not submitted"
-        raise AstarNavError(
-            f"the evaluation on --benchmark {cfg.benchmark} gave no result ({status}); the run's checkpoints are "
-            f"kept: submit it with `benchmark submit {cfg.name} --benchmark {cfg.benchmark}`"
-        )
-    if inputs.homes:
-        homes = {h.bundle.name: evaluate_in_process(cfg, inputs, checkpoint, root, h) for h in inputs.homes}
-    else:
-        homes = {inputs.bundle.name: evaluate_in_process(cfg, inputs, checkpoint, root)}
-    # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
-    shown = EvalResult(episodes=board_result.episodes, trajectories=next(iter(homes.values())).trajectories)
-    return RunEvaluation(shown, board, homes)
+def homes_tested(
+    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, first: EvalResult | None = None
+) -> dict[str, EvalResult]:
+    """Each training home's test on its own test episodes, by home (``first``: the first home's, already played
+    by the leaderboard)."""
+    if not inputs.homes:
+        return {inputs.bundle.name: first or evaluate_in_process(cfg, inputs, checkpoint, root)}
+    homes = {}
+    for k, home in enumerate(inputs.homes):
+        played = first if k == 0 else None
+        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, checkpoint, root, home)
+    return homes
 
 
 def pooled(homes: dict[str, EvalResult]) -> EvalResult:

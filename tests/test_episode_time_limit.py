@@ -27,12 +27,12 @@ class TurningAgent:
     def act(self, obs: dict) -> torch.Tensor:
         time.sleep(self.wait_s)
         end = time.process_time() + self.spin_s
-        while time.process_time() < end:
-            pass
+        while time.process_time() < end:  # busy: this process's CPU time runs
+            continue
         return torch.tensor([TURN_LEFT])
 
     def reset(self, done_mask: torch.Tensor) -> None:
-        pass
+        """Nothing to forget between episodes."""
 
 
 @pytest.fixture(scope="module")
