@@ -34,10 +34,15 @@ class RunEvaluation:
 
 
 def evaluate_in_process(
-    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, home: HomeInputs | None = None
+    cfg: RunConfig,
+    inputs: RunInputs,
+    checkpoint: Path,
+    root: Path,
+    home: HomeInputs | None = None,
+    episodes: int | None = None,
 ) -> EvalResult:
     """Greedy episodes of the run's own test file (``home``'s, of a multi-home run), WP-N agents with their A*
-    waypoints."""
+    waypoints: the first ``episodes`` of it (default: the preset's test episodes)."""
     preset = cfg.preset
     bundle, test_path = (home.bundle, home.test_path) if home is not None else (inputs.bundle, inputs.test_path)
     waypoints = waypoints_at_test(cfg.curriculum)
@@ -45,7 +50,7 @@ def evaluate_in_process(
     eval_env = rendered_env(
         preset, bundle, test_path, "test", cfg.env_id, preset.eval_envs, root, cfg.seed, goals, False
     )
-    n_test = min(preset.test_episodes, len(eval_env.episodes))
+    n_test = min(episodes or preset.test_episodes, len(eval_env.episodes))
     # the saved policy, read as the leaderboard reads it: the same agent whichever evaluates it
     agent = PolicyAgent.from_checkpoint(checkpoint, inputs.encoder)
     result = evaluate(eval_env, agent, n_test, seed=cfg.seed, keep_trajectories=TRAJECTORIES)
@@ -71,7 +76,7 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
                 f"the evaluation on --benchmark {cfg.benchmark} gave no result ({status}); the run's checkpoints are "
                 f"kept: submit it with `benchmark submit {cfg.name} --benchmark {cfg.benchmark}`"
             )
-        homes = homes_tested(cfg, inputs, trained.checkpoint, root)
+        homes = homes_tested(cfg, inputs, trained.checkpoint, root, spread=True)
         # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
         shown = EvalResult(episodes=first.episodes, trajectories=next(iter(homes.values())).trajectories)
         return RunEvaluation(shown, board, homes)
@@ -87,16 +92,23 @@ def tested_elsewhere(cfg: RunConfig, root: Path) -> bool:
 
 
 def homes_tested(
-    cfg: RunConfig, inputs: RunInputs, checkpoint: Path, root: Path, first: EvalResult | None = None
+    cfg: RunConfig,
+    inputs: RunInputs,
+    checkpoint: Path,
+    root: Path,
+    first: EvalResult | None = None,
+    spread: bool = False,
 ) -> dict[str, EvalResult]:
     """Each training home's test on its own test episodes, by home (``first``: the first home's, already played
-    by the leaderboard)."""
+    by the leaderboard). ``spread`` (a run tested elsewhere, whose training homes are the second test): the
+    preset's test episodes in all, spread evenly over the homes, so 16 homes cost what one does."""
     if not inputs.homes:
         return {inputs.bundle.name: first or evaluate_in_process(cfg, inputs, checkpoint, root)}
+    each = -(-cfg.preset.test_episodes // len(inputs.homes)) if spread else None
     homes = {}
     for k, home in enumerate(inputs.homes):
         played = first if k == 0 else None
-        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, checkpoint, root, home)
+        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, checkpoint, root, home, each)
     return homes
 
 

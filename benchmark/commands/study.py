@@ -39,6 +39,32 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="the training home; its built-in benchmark tests the grid (default quantico-0: pointnav-quantico-v1; "
         "gibson-quantico-0: pointnav-quantico-v2)",
     )
+    p.add_argument(
+        "--homes",
+        default=None,
+        metavar="LIST",
+        help="training-home counts, a grid for each: 1,4,16 trains in the first 1, 4 and 16 homes of --scene's "
+        "family from its seed on (give --benchmark to test them on homes they never saw)",
+    )
+    p.add_argument(
+        "--scenes",
+        default=None,
+        metavar="FAMILY:A-B",
+        help="one set of training homes, seeds A..B of a family (the same as --scene FAMILY-A --homes B-A+1)",
+    )
+    p.add_argument(
+        "--benchmark",
+        default=None,
+        metavar="NAME",
+        help="test and rank every run on this benchmark, e.g. pointnav-unseen-v1 (default: the scene's own)",
+    )
+    p.add_argument(
+        "--lattice-spacing",
+        type=float,
+        default=None,
+        metavar="M",
+        help="every run's latent-cache lattice spacing in metres (default: the preset's)",
+    )
     p.add_argument("--preset", default=None, choices=sorted(EXPERIMENT_PRESETS), help="experiment size (default cpu)")
     p.add_argument(
         "--inputs",
@@ -102,6 +128,10 @@ def handle(args: argparse.Namespace) -> int:
         args.transfer,
         inputs=args.inputs,
         scene=args.scene,
+        homes=args.homes,
+        benchmark=args.benchmark,
+        lattice_spacing=args.lattice_spacing,
+        scenes=args.scenes,
     )
     if archive is not None:
         archive = open_archive(archive, spec)
@@ -117,6 +147,7 @@ def handle(args: argparse.Namespace) -> int:
             print(f"warning: --jobs {args.jobs} is more than this machine's {os.cpu_count()} cores")
         files = run_study(spec, root, args.jobs, device=args.device, archive=archive)["files"]
     print((files["table"]).read_text())
-    for key in ("results", "curves", "paths", "html"):
-        print(f"{key}: {files[key]}")
+    for key in ("results", "curves", "paths", "homes", "html"):
+        if key in files:
+            print(f"{key}: {files[key]}")
     return 0

@@ -7,6 +7,7 @@ stopped, and the study's report as it stands:
     DIR/study.json                      the study's settings
     DIR/table.md, results.csv, curves.png, paths.png
     DIR/scenes/<scene>/vae/*.safetensors the VAEs the runs read (restored before the latent cache is rebuilt)
+    DIR/vaes/*.safetensors              the shared VAEs of multi-home runs (``--homes``)
     DIR/runs/<run>/config.json, metrics.json, history.csv, manifest.json
     DIR/runs/<run>/board.json.gz        its leaderboard entry: the evaluator's per-episode results and paths
     DIR/runs/<run>/checkpoints/...      only for a row a transfer run starts from (TL-SWP's SWP-10)
@@ -31,12 +32,12 @@ from astarnav_core.errors import OutputRefused
 from benchmark.rundir import run_path
 from scene_import.pins import sha256_file
 
-from .spec import Cell, StudyError, StudySpec, study_dir
+from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
 
 ROOT_TOKEN = "${DATA_ROOT}"
 RUN_JSON = ("config.json", "metrics.json", "manifest.json")
 RUN_FILES = ("history.csv",)
-REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png")
+REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png", "homes.png")
 BOARD_FILE = "board.json.gz"
 
 
@@ -100,13 +101,17 @@ def _copy(src: Path, dest: Path) -> None:
 
 
 def _scenes(spec: StudySpec) -> list[str]:
-    return list(dict.fromkeys(c.scene for c in [*spec.cells(), *spec.transfer_cells()]))
+    """The homes of the study's one-home runs (each with its own VAE)."""
+    return list(dict.fromkeys(c.scene for c in [*spec.cells(), *spec.transfer_cells()] if c.homes == 1))
 
 
-def _benchmark(cell: Cell, root: Path) -> str | None:
-    from benchmark.record import benchmark_for
+def _shared_vaes(spec: StudySpec, root: Path) -> list[Path]:
+    """Where the shared VAEs of the study's multi-home runs live in ``root``."""
+    from benchmark.presets import get_preset
+    from benchmark.run_vae import shared_vae_path
 
-    return benchmark_for(cell.task, cell.scene, root=root)
+    sets = dict.fromkeys(c.training for c in spec.cells() if c.homes > 1)
+    return [shared_vae_path(root, get_preset(spec.preset), homes) for homes in sets]
 
 
 def board_entry(run_dir: Path, bench: str, root: Path) -> dict[str, Any] | None:
@@ -144,7 +149,7 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
         for fname in RUN_FILES:
             if (run_dir / fname).is_file():
                 shutil.copy2(run_dir / fname, tmp / fname)
-        bench = _benchmark(cell, root)
+        bench = cell_benchmark(spec, cell, root)
         entry = board_entry(run_dir, bench, root) if bench else None
         if entry is not None:
             with gzip.open(tmp / BOARD_FILE, "wt") as fh:
@@ -161,6 +166,9 @@ def save_inputs(archive: Path, spec: StudySpec, root: Path) -> None:
     for scene in _scenes(spec):
         for vae in sorted((Path(root) / "scenes" / scene / "vae").glob("*.safetensors")):
             _copy(vae, archive / "scenes" / scene / "vae" / vae.name)
+    for vae in _shared_vaes(spec, root):
+        if vae.is_file():
+            _copy(vae, archive / "vaes" / vae.name)
 
 
 def save_report(archive: Path, spec: StudySpec, root: Path) -> None:
@@ -189,22 +197,25 @@ def restore_inputs(archive: Path, spec: StudySpec, root: Path) -> list[str]:
     """The archived VAEs into their scenes (built first when missing); a different VAE there is refused."""
     from benchmark.run_inputs import prepare_scene
 
-    done = []
+    pairs = []
     for scene in _scenes(spec):
         vaes = sorted((archive / "scenes" / scene / "vae").glob("*.safetensors"))
-        if not vaes:
+        if vaes:
+            bundle = prepare_scene(scene, root)
+            pairs += [(vae, bundle.path / "vae" / vae.name, f"{scene}/{vae.name}") for vae in vaes]
+    pairs += [(archive / "vaes" / d.name, d, d.name) for d in _shared_vaes(spec, root)]
+    done = []
+    for vae, dest, label in pairs:
+        if not vae.is_file():
             continue
-        bundle = prepare_scene(scene, root)
-        for vae in vaes:
-            dest = bundle.path / "vae" / vae.name
-            if dest.is_file() and sha256_file(dest) != sha256_file(vae):
-                raise StudyError(
-                    f"{dest} differs from the archive's {vae}: the archived runs read the archive's VAE; "
-                    "use another data root, or move that VAE away"
-                )
-            if not dest.is_file():
-                _copy(vae, dest)
-                done.append(f"restored VAE {scene}/{vae.name}")
+        if dest.is_file() and sha256_file(dest) != sha256_file(vae):
+            raise StudyError(
+                f"{dest} differs from the archive's {vae}: the archived runs read the archive's VAE; "
+                "use another data root, or move that VAE away"
+            )
+        if not dest.is_file():
+            _copy(vae, dest)
+            done.append(f"restored VAE {label}")
     return done
 
 

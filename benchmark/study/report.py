@@ -41,6 +41,7 @@ PRIMARY = ranked_specs()[0]  # the first ranking key (SPL): best run, paired com
 CSV_FIELDS = (
     "curriculum",
     "seed",
+    "homes",
     "run",
     "preset",
     "budget",
@@ -86,6 +87,7 @@ class RunResult:
         return [
             self.curriculum,
             self.seed,
+            self.cell.homes,
             self.run,
             spec.preset,
             spec.budget,
@@ -139,10 +141,10 @@ def comparisons(results: Sequence[RunResult], metric: str = PRIMARY.name) -> dic
     by = by_row(results)
     if BASELINE_CURRICULUM not in by:
         return {}
-    ref = _episode_means(by[BASELINE_CURRICULUM], metric)
+    ref = episode_means(by[BASELINE_CURRICULUM], metric)
     out = {}
     for cur, runs in by.items():
-        mine = _episode_means(runs, metric)
+        mine = episode_means(runs, metric)
         if cur != BASELINE_CURRICULUM and mine is not None and ref is not None and len(mine) == len(ref):
             out[cur] = paired_difference(mine, ref)
     return out
@@ -156,7 +158,8 @@ def by_row(results: Sequence[RunResult]) -> dict[str, list[RunResult]]:
     return by
 
 
-def _episode_means(runs: Sequence[RunResult], metric: str) -> np.ndarray | None:
+def episode_means(runs: Sequence[RunResult], metric: str) -> np.ndarray | None:
+    """Each test episode's ``metric``, averaged over the runs (None: no runs, or runs of different episodes)."""
     lists = [r.per_episode(metric) for r in runs]
     if not lists or len({len(x) for x in lists}) != 1 or not lists[0]:
         return None
@@ -218,8 +221,8 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
 
 def transfer_comparison(by: dict[str, list[RunResult]], tl: str, scratch: str) -> dict[str, Paired]:
     """TL-SWP against SWP-10 from scratch on the same test episodes of the other home (when both finished)."""
-    mine = _episode_means(by.get(tl, []), PRIMARY.name)
-    ref = _episode_means(by.get(scratch, []), PRIMARY.name)
+    mine = episode_means(by.get(tl, []), PRIMARY.name)
+    ref = episode_means(by.get(scratch, []), PRIMARY.name)
     if mine is None or ref is None or len(mine) != len(ref):
         return {}
     return {tl: paired_difference(mine, ref)}
@@ -240,10 +243,16 @@ def markdown_table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
     """The study's settings and totals, one line each (the table's preamble)."""
     wall = sum(r.metrics.get("seconds", {}).get("total", 0.0) for r in results) / 3600
-    return [
-        f"Study `{spec.name}`: task {spec.task} on {spec.scene}, preset {spec.preset}, "
+    where = spec.scene
+    if spec.homes:
+        counts = ", ".join(map(str, spec.homes))
+        where = f"{counts} training homes from {spec.scene} on (consecutive seeds of its family)"
+    tested = f" Every run is tested and ranked on {spec.benchmark}." if spec.benchmark else ""
+    spacing = f", latent-cache lattice {spec.lattice_spacing:g} m" if spec.lattice_spacing else ""
+    lines = [
+        f"Study `{spec.name}`: task {spec.task} on {where}, preset {spec.preset}{spacing}, "
         f"budget {spec.budget:,} env steps per run, curricula {', '.join(spec.curricula)}, "
-        f"seeds {', '.join(map(str, spec.seeds))}.",
+        f"seeds {', '.join(map(str, spec.seeds))}.{tested}",
         f"Finished runs: {len(results)} of {len(spec.cells()) + len(spec.transfer_cells())} "
         f"({wall:.1f} h of run time in all).",
         "Test: the benchmark's held-out episodes, rendered, greedy; mean ± 95% t interval across seeds. "
@@ -252,6 +261,14 @@ def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
         "[bootstrap 95% CI], Wilcoxon signed-rank p. Sample efficiency: training episodes until the running "
         f"success over the last 200 final-goal-only training episodes first reaches {EFFICIENCY_THRESHOLD}.",
     ]
+    if spec.homes:
+        lines.append(
+            "Test homes: the benchmark's, never trained in (every run is paired on the same episodes). Training "
+            "homes: each run's own, on their test episodes (500 in all, spread evenly over the homes), so these "
+            "are not paired across home counts. vs 1 home: per-episode SPL on the test homes minus that of the "
+            "same curriculum trained in the first home alone."
+        )
+    return lines
 
 
 def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> dict[str, Path]:
@@ -261,8 +278,8 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
     writer.writerows(r.csv_row(spec) for r in results)
-    rows = table_rows(spec, results)
-    parts = ["\n".join(describe(spec, results)), markdown_table(TABLE_HEAD, rows)]
+    head, rows = grid_table(spec, results)
+    parts = ["\n".join(describe(spec, results)), markdown_table(head, rows)]
     if spec.transfer:
         parts += [
             f"Transfer to {transfer_scene(spec.task, spec.scene)} (its benchmark's held-out episodes): "
@@ -273,17 +290,28 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
         ]
     md = "\n\n".join(parts) + "\n"
     out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
-    for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, rows))):
+    for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, head, rows))):
         with atomic_file(out[key], "w") as fh:
             fh.write(text)
     return out
 
 
-def study_page(spec: StudySpec, results: Sequence[RunResult], rows: Sequence[Sequence[str]]) -> str:
+def grid_table(spec: StudySpec, results: Sequence[RunResult]) -> tuple[Sequence[str], list[list[str]]]:
+    """The grid's table head and rows: by curriculum, against the paper's; with ``--homes``, by home count."""
+    if spec.homes:
+        from .homes_report import HOMES_HEAD, homes_rows
+
+        return HOMES_HEAD, homes_rows(spec, results)
+    return TABLE_HEAD, table_rows(spec, results)
+
+
+def study_page(
+    spec: StudySpec, results: Sequence[RunResult], head_row: Sequence[str], rows: Sequence[Sequence[str]]
+) -> str:
     """The study's HTML page (linked from the leaderboard site): settings, table, curves and paths figures."""
     from leaderboard.site import html_page
 
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in TABLE_HEAD)
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in head_row)
     body_rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)
     runs = "".join(
         f"<li>{html.escape(r.run)}: "
@@ -297,6 +325,11 @@ def study_page(spec: StudySpec, results: Sequence[RunResult], rows: Sequence[Seq
         f"<table><thead><tr>{head}</tr></thead><tbody>{body_rows}</tbody></table>",
         '<h2>Training curves</h2><img src="curves.png" alt="training curves">',
         '<h2>Test paths</h2><img src="paths.png" alt="test paths">',
+        *(
+            ['<h2>SPL against training homes</h2><img src="homes.png" alt="SPL against training homes">']
+            if spec.homes
+            else []
+        ),
         f"<h2>Runs</h2><ul>{runs}</ul>",
     ]
     return html_page(f"study {spec.name} - astar-nav-bench", "\n".join(body))

@@ -15,7 +15,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +24,9 @@ from tqdm import tqdm
 from benchmark.presets import get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
 from benchmark.rundir import run_path, started
+from scene_import.families import family_of
 
-from .spec import Cell, StudyError, StudySpec, study_dir
+from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
 
 POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1
@@ -64,8 +65,12 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         "preset": spec.preset,
         "budget": spec.budget,
         "inputs": spec.inputs,
+        "scenes": list(cell.training),
+        "benchmark": spec.benchmark,
+        "lattice_spacing": spacing(spec),
     }
-    have = load_run_config(cfg_path).settings()  # the names --resume checks
+    cfg = load_run_config(cfg_path)
+    have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}  # the names --resume checks
     for key, value in want.items():
         if have[key] != value:
             raise StudyError(
@@ -73,6 +78,19 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
                 f"({cfg_path}): move the run away, or give the study other settings"
             )
     return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
+
+
+def spacing(spec: StudySpec) -> float:
+    """The latent-cache lattice spacing of the study's runs (m): ``--lattice-spacing``, else the preset's."""
+    return spec.lattice_spacing or get_preset(spec.preset).lattice_spacing
+
+
+def homes_argv(cell: Cell) -> list[str]:
+    """``--scene HOME``, or ``--scenes FAMILY:A-B`` for a cell of several homes (consecutive seeds of a family)."""
+    if cell.homes == 1:
+        return ["--scene", cell.scene]
+    family, seed = family_of(cell.scene)  # type: ignore[misc]
+    return ["--scenes", f"{family}:{seed}-{seed + cell.homes - 1}"]
 
 
 def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> list[str]:
@@ -89,8 +107,7 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
         c.curriculum,
         "--seed",
         str(c.seed),
-        "--scene",
-        c.scene,
+        *homes_argv(c),
         "--preset",
         spec.preset,
         "--budget",
@@ -100,6 +117,8 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
         "--inputs",
         spec.inputs,
     ]
+    argv += ["--benchmark", spec.benchmark] if spec.benchmark else []
+    argv += ["--lattice-spacing", f"{spec.lattice_spacing:g}"] if spec.lattice_spacing else []
     return argv + (["--init", rc.init] if rc.init else [])
 
 
@@ -109,12 +128,13 @@ def least_busy_gpu(busy: list[int], gpus: int) -> int:
 
 
 def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
-    """Scene, episodes, VAE, latent cache, the benchmark's file and the baselines of ``cell``'s scene, once,
-    before runs on it race to build them."""
-    from benchmark.record import benchmark_for, record_baselines
+    """Scenes, episodes, VAE, latent caches, the benchmark's file and the baselines of ``cell``'s homes, once,
+    before runs on them race to build them."""
+    from benchmark.record import record_baselines
+    from benchmark.run_homes import prepare_homes
     from benchmark.run_inputs import prepare_inputs, training_cache
 
-    preset = get_preset(spec.preset)
+    preset = replace(get_preset(spec.preset), lattice_spacing=spacing(spec))
     cfg = RunConfig(
         name=spec.run_name(cell),
         task=cell.task,
@@ -125,11 +145,13 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
         budget=spec.budget,
         preset=preset,
         obs=preset.obs,
+        scenes=cell.training,
+        benchmark=spec.benchmark,
     )
-    cfg, inputs = prepare_inputs(cfg, root)
+    cfg, inputs = prepare_homes(cfg, root) if cfg.multi_home else prepare_inputs(cfg, root)
     if cfg.obs == "cached":
         training_cache(cfg, inputs)
-    bench = benchmark_for(cell.task, cell.scene)
+    bench = cell_benchmark(spec, cell, root)
     if bench is not None:
         for line in record_baselines(bench, root, preset.test_episodes, preset.sensor):
             tqdm.write(f"baseline {line}")

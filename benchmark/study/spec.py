@@ -18,6 +18,9 @@ from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
 from benchmark.presets import get_preset
 from curricula import CURRICULA, curriculum_names
+from scene_import.families import scenes_label
+
+from .homes import home_set, parse_homes, scenes_as_homes
 
 DEFAULT_CURRICULA = ("pointnav", "wp4", "swp10", "fwp")
 TRANSFER_CURRICULUM = "swp10"  # the paper's TL-SWP: Quantico -> Pleasant, on the benchmark's ``transfer_to``
@@ -73,6 +76,16 @@ class Cell:
     scene: str
     seed: int
     init_from: str | None = None  # a grid row: this run fine-tunes that row's best run (by test SPL)
+    scenes: tuple[str, ...] = ()  # the homes it trains in, ``scene`` first (empty: ``scene`` alone)
+
+    @property
+    def training(self) -> tuple[str, ...]:
+        """The homes the run trains in."""
+        return self.scenes or (self.scene,)
+
+    @property
+    def homes(self) -> int:
+        return len(self.training)
 
 
 @dataclass(frozen=True)
@@ -88,19 +101,34 @@ class StudySpec:
     scene: str = DEFAULT_SCENE
     transfer: bool = False
     inputs: str = DEFAULT_PROFILE  # the agent input profile of every run (agents.policy.inputs)
+    homes: tuple[int, ...] = ()  # ``--homes``: training-home counts, a grid per count (empty: ``scene`` alone)
+    benchmark: str = ""  # ``--benchmark``: what every run is tested on ("": the scene's own benchmark)
+    lattice_spacing: float = 0.0  # ``--lattice-spacing`` of every run (0: the preset's)
 
     def __post_init__(self) -> None:
         check_name(self.name, "study name")
 
     def run_name(self, cell: Cell) -> str:
-        """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's."""
-        name = f"{cell.task}-{cell.curriculum}-{cell.scene}-{self.preset}-s{cell.seed}"
+        """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's, the
+        lattice spacing when given and the test benchmark when it is not the home's own."""
+        name = f"{cell.task}-{cell.curriculum}-{scenes_label(cell.training)}-{self.preset}-s{cell.seed}"
         name += "" if self.inputs == DEFAULT_PROFILE else f"-{self.inputs}"
-        return name if self.budget == get_preset(self.preset).budget else f"{name}-b{self.budget}"
+        name += "" if self.budget == get_preset(self.preset).budget else f"-b{self.budget}"
+        name += f"-l{self.lattice_spacing:g}" if self.lattice_spacing else ""
+        return name + (f"-on-{self.benchmark}" if self.benchmark else "")
 
     def cells(self) -> list[Cell]:
-        """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once."""
-        return [Cell(c, self.task, c, self.scene, s) for s in self.seeds for c in self.curricula]
+        """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once.
+        With ``homes``, one such grid per home count, smallest first (its shared VAE and caches are made just
+        before its runs, so a larger count costs nothing until the smaller ones are done)."""
+        if not self.homes:
+            return [Cell(c, self.task, c, self.scene, s) for s in self.seeds for c in self.curricula]
+        return [
+            Cell(f"{c} x{n}", self.task, c, self.scene, s, scenes=home_set(self.scene, n) if n > 1 else ())
+            for n in self.homes
+            for s in self.seeds
+            for c in self.curricula
+        ]
 
     def transfer_cells(self) -> list[Cell]:
         """``--transfer``: TL-SWP (fine-tune the best SWP-10 run on the other home) and SWP-10 from scratch there,
@@ -141,6 +169,13 @@ def study_benchmark(task: str, scene: str) -> str:
     return name
 
 
+def cell_benchmark(spec: StudySpec, cell: Cell, root: Path | None = None) -> str | None:
+    """The benchmark a cell's run is tested and ranked on: the study's ``--benchmark``, else its home's own."""
+    from benchmark.record import benchmark_for
+
+    return spec.benchmark or benchmark_for(cell.task, cell.scene, root=root)
+
+
 def transfer_scene(task: str, scene: str) -> str:
     """The other home of ``scene``'s benchmark (its ``transfer_to``): where TL-SWP and its scratch row train."""
     from leaderboard.benchmarks import builtin_benchmarks, get_benchmark
@@ -152,6 +187,24 @@ def transfer_scene(task: str, scene: str) -> str:
             f"--transfer: benchmark {bench.name!r} names no transfer home; scenes with one: {', '.join(homes)}"
         )
     return get_benchmark(bench.transfer_to).scene
+
+
+def check_new_spec(spec: StudySpec) -> None:
+    """What a new study cannot do, refused before anything runs: a transfer without its SWP-10 row or with
+    several homes, or training homes a benchmark holds out."""
+    from leaderboard.held_out import check_trainable
+
+    if spec.transfer and TRANSFER_CURRICULUM not in spec.curricula:
+        raise StudyError(
+            f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run: add {TRANSFER_CURRICULUM} to --curricula"
+        )
+    if spec.transfer and (spec.homes or spec.benchmark):
+        raise StudyError(
+            "--transfer fine-tunes the best run of a one-home grid on its own benchmark: give it "
+            "without --homes, --scenes and --benchmark"
+        )
+    check_trainable(dict.fromkeys(h for c in spec.cells() for h in c.training))
+    spec.transfer_cells()  # a transfer home is named now, before anything runs
 
 
 def study_dir(root: Path, name: str) -> Path:
@@ -168,10 +221,15 @@ def resolve_spec(
     transfer: bool | None = None,
     inputs: str | None = None,
     scene: str | None = None,
+    homes: str | None = None,
+    benchmark: str | None = None,
+    lattice_spacing: float | None = None,
+    scenes: str | None = None,
 ) -> StudySpec:
     """The study's settings: those given, the rest from its ``study.json`` (or the defaults for a new study).
 
     A given setting that differs from the saved one is refused, named, before anything runs or is written.
+    ``scenes`` (``FAMILY:A-B``) is ``scene`` FAMILY-A with ``homes`` B-A+1.
     """
     saved_path = study_dir(root, name) / "study.json"
     saved = StudySpec.from_dict(json.loads(saved_path.read_text())) if saved_path.is_file() else None
@@ -189,9 +247,28 @@ def resolve_spec(
         given["transfer"] = True
     if inputs is not None:
         given["inputs"] = get_input_profile(inputs).name
+    if scenes is not None:
+        if scene is not None or homes is not None:
+            raise StudyError("--scenes names the homes: give it without --scene and --homes")
+        scene, count = scenes_as_homes(scenes)
+        given["homes"] = (count,)
+    if benchmark is not None:
+        from benchmark.run import check_test_benchmark
+        from benchmark.run_config import DEFAULT_ENV_ID
+
+        given["benchmark"] = check_test_benchmark(benchmark, DEFAULT_ENV_ID, root)
     if scene is not None:
-        study_benchmark("pointnav", scene)
+        if benchmark:  # tested elsewhere: any home trains
+            check_name(scene, "--scene")
+        else:
+            study_benchmark("pointnav", scene)
         given["scene"] = scene
+    if homes is not None:
+        given["homes"] = parse_homes(homes)
+    if lattice_spacing is not None:
+        if not lattice_spacing > 0:
+            raise StudyError(f"--lattice-spacing {lattice_spacing}: must be > 0 (metres)")
+        given["lattice_spacing"] = float(lattice_spacing)
     if saved is None:
         p = given.get("preset", "cpu")
         spec = StudySpec(
@@ -202,28 +279,25 @@ def resolve_spec(
             given.get("budget", get_preset(p).budget),
             scene=given.get("scene", DEFAULT_SCENE),
             transfer=bool(transfer),
-            inputs=given.get("inputs", DEFAULT_PROFILE),
+            **{k: given[k] for k in ("inputs", "homes", "benchmark", "lattice_spacing") if k in given},
         )
-        if spec.transfer and TRANSFER_CURRICULUM not in spec.curricula:
-            raise StudyError(
-                f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run: add {TRANSFER_CURRICULUM} to --curricula"
-            )
-        spec.transfer_cells()  # a transfer home is named now, before anything runs
+        check_new_spec(spec)
         return spec
     if given.get("transfer") and not saved.transfer:  # adds two runs after the grid; changes none of it
         if TRANSFER_CURRICULUM not in saved.curricula:
             raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run, and study {name!r} has none")
         saved = replace(saved, transfer=True)
-        saved.transfer_cells()
+        check_new_spec(saved)
     if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
         given["budget"] = get_preset(given["preset"]).budget
     for key, value in given.items():
         old = getattr(saved, key)
         if value != old:
             show = lambda v: ",".join(map(str, v)) if isinstance(v, tuple) else v  # noqa: E731
+            flag = lambda k: k.replace("_", "-")  # noqa: E731
             raise StudyError(
-                f"study {name!r} was made with --{key} {show(old)}, not {show(value)} "
-                f"({saved_path}): drop --{key} to continue it, or start a new study name"
+                f"study {name!r} was made with --{flag(key)} {show(old)}, not {show(value)} "
+                f"({saved_path}): drop --{flag(key)} to continue it, or start a new study name"
             )
     return saved
 

@@ -11,42 +11,48 @@ from tqdm import tqdm
 
 from .archive import restore, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
+from .homes_report import homes_points, plot_homes
 from .report import best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
-from .spec import StudyError, StudySpec, save_spec, study_dir
+from .spec import StudyError, StudySpec, cell_benchmark, save_spec, study_dir
 
 
 def path_agents(spec: StudySpec, root: Path) -> dict[str, dict[str, Any]]:
-    """Test paths and per-episode SPL of the first seed's PointNav, SWP-10 and FWP runs, from the leaderboard."""
-    from benchmark.record import benchmark_for
+    """Test paths and per-episode SPL of the first seed's PointNav, SWP-10 and FWP runs (with ``--homes``: those
+    of the most homes), from the leaderboard; their first paths are in the benchmark's first home."""
     from leaderboard import Store
 
-    bench = benchmark_for(spec.task, spec.scene)
+    bench = cell_benchmark(spec, spec.cells()[0], root)
     if bench is None or not (Path(root) / "leaderboard.sqlite").is_file():
         return {}
+    most = max(c.homes for c in spec.cells())
     out = {}
     with Store.open(root) as store:
         subs = {s["name"]: s for s in store.submissions(bench)}
-        for cell in [c for c in spec.cells() if c.curriculum in PATH_AGENTS and c.seed == spec.seeds[0]]:
-            cur, sub = cell.curriculum, subs.get(spec.run_name(cell))
-            if sub is None:
+        for cell in spec.cells():
+            sub = subs.get(spec.run_name(cell))
+            if cell.curriculum not in PATH_AGENTS or cell.seed != spec.seeds[0] or cell.homes != most or not sub:
                 continue
             trajs = [t for t in store.trajectories(sub["id"]) if t.get("xy")]
             spl = [float(e["spl"]) for e in store.episodes(sub["id"])]
-            out[cur] = {"trajectories": trajs, "spl": spl}
+            out[cell.curriculum] = {"trajectories": trajs, "spl": spl}
     return out
 
 
 def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     """Reports and figures from the runs finished so far (called after every run, and at the end)."""
+    from leaderboard.benchmarks import get_benchmark
     from scene_import.bundle import SceneBundle
 
     results = collect(spec, root)
     out = write_reports(spec, root, results)
     folder = study_dir(root, spec.name)
     out["curves"] = plot_curves(results, folder / "curves.png", f"study {spec.name}")
-    navmap = SceneBundle.load(spec.scene, root).navmap if results else None
+    shown = get_benchmark(spec.benchmark, root).homes[0] if spec.benchmark else spec.scene  # where the paths are
+    navmap = SceneBundle.load(shown, root).navmap if results else None
     out["paths"] = plot_paths(navmap, path_agents(spec, root), folder / "paths.png")
+    if spec.homes:
+        out["homes"] = plot_homes(homes_points(results), folder / "homes.png", f"study {spec.name}")
     return out
 
 
@@ -122,11 +128,14 @@ def _run_phase(
     )
     if not todo:
         return []
-    for scene in dict.fromkeys(c.cell.scene for c in todo):
-        prepare_shared(spec, root, next(c.cell for c in todo if c.cell.scene == scene))
 
     def done(_cell: RunCell) -> None:
         write_all(spec, root)
         keep()
 
-    return execute_cells(spec, todo, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus)
+    failures: list[str] = []
+    for homes in dict.fromkeys(c.cell.training for c in todo):  # one set of homes at a time, prepared first
+        group = [c for c in todo if c.cell.training == homes]
+        prepare_shared(spec, root, group[0].cell)
+        failures += execute_cells(spec, group, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus)
+    return failures

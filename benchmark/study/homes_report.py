@@ -1,0 +1,134 @@
+"""A homes study's results (``--homes``): for each number of training homes and curriculum, SPL on the
+benchmark's homes (never trained in) and on the run's own training homes; paired tests within a home count and
+against the same curriculum trained in one home; and the figure of SPL against the number of training homes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from agents.policy.plots import plt, save_figure
+
+from .report import PRIMARY, RunResult, episode_means
+from .spec import BASELINE_CURRICULUM, StudySpec
+from .stats import MeanCI, Paired, paired_difference, t_interval
+
+HOMES_HEAD = (
+    "training homes",
+    "curriculum",
+    "seeds",
+    "SPL, test homes",
+    "success, test homes",
+    "SPL, training homes",
+    "vs PointNav, same homes (paired)",
+    "verdict",
+    "vs 1 home, same curriculum (paired)",
+    "verdict",
+)
+
+
+def training_homes_mean(run: RunResult, metric: str = PRIMARY.name) -> float | None:
+    """The run's ``metric`` over its training homes' test episodes (each home's mean, weighted by its episodes)."""
+    homes = run.metrics.get("test_homes") or {}
+    pairs = [(h.get(metric), h.get("episodes", 0)) for h in homes.values()]
+    pairs = [(v, n) for v, n in pairs if v is not None and n]
+    if not pairs:
+        return None
+    return float(sum(v * n for v, n in pairs) / sum(n for _, n in pairs))
+
+
+@dataclass(frozen=True)
+class HomesPoint:
+    """One (curriculum, home count): mean ± CI across seeds on the test homes and on the training homes."""
+
+    curriculum: str
+    homes: int
+    test: MeanCI
+    training: MeanCI
+    success: MeanCI
+
+
+def group(results: Sequence[RunResult]) -> dict[tuple[int, str], list[RunResult]]:
+    """Finished runs by (home count, curriculum), in grid order."""
+    out: dict[tuple[int, str], list[RunResult]] = {}
+    for r in results:
+        out.setdefault((r.cell.homes, r.cell.curriculum), []).append(r)
+    return out
+
+
+def homes_points(results: Sequence[RunResult]) -> list[HomesPoint]:
+    return [
+        HomesPoint(
+            cur,
+            n,
+            t_interval([r.test.get(PRIMARY.name) for r in runs]),
+            t_interval([training_homes_mean(r) for r in runs]),
+            t_interval([r.test.get("success") for r in runs]),
+        )
+        for (n, cur), runs in group(results).items()
+    ]
+
+
+def _paired(mine: list[RunResult], ref: list[RunResult]) -> Paired | None:
+    a, b = episode_means(mine, PRIMARY.name), episode_means(ref, PRIMARY.name)
+    return paired_difference(a, b) if a is not None and b is not None and len(a) == len(b) else None
+
+
+def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
+    """One row per (home count, curriculum) of the grid, finished or not."""
+    by = group(results)
+    points = {(p.homes, p.curriculum): p for p in homes_points(results)}
+    rows = []
+    for n in spec.homes:
+        for cur in spec.curricula:
+            runs, point = by.get((n, cur), []), points.get((n, cur))
+            within = None if cur == BASELINE_CURRICULUM else _paired(runs, by.get((n, BASELINE_CURRICULUM), []))
+            one = None if n == min(spec.homes) else _paired(runs, by.get((min(spec.homes), cur), []))
+            rows.append(
+                [
+                    str(n),
+                    cur,
+                    f"{len(runs)}/{len(spec.seeds)}",
+                    str(point.test) if point else "-",
+                    str(point.success) if point else "-",
+                    str(point.training) if point else "-",
+                    "reference" if cur == BASELINE_CURRICULUM else (str(within) if within else "-"),
+                    within.verdict("PointNav") if within else "-",
+                    "reference" if n == min(spec.homes) else (str(one) if one else "-"),
+                    one.verdict(f"{min(spec.homes)} home") if one else "-",
+                ]
+            )
+    return rows
+
+
+def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "") -> Path:
+    """SPL against the number of training homes, one colour per curriculum: solid on the test homes (never
+    trained in), dashed on the training homes; bars: 95% t interval across seeds."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    curricula = list(dict.fromkeys(p.curriculum for p in points))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, cur in enumerate(curricula):
+        mine = sorted((p for p in points if p.curriculum == cur), key=lambda p: p.homes)
+        x = np.asarray([p.homes for p in mine], dtype=float)
+        for attr, style, where in (("test", "-", "test homes"), ("training", "--", "training homes")):
+            cis = [getattr(p, attr) for p in mine]
+            y = np.asarray([c.mean for c in cis])
+            err = np.nan_to_num(np.asarray([c.half for c in cis]))
+            ax.errorbar(
+                x, y, yerr=err, fmt="o" + style, color=colors[k % len(colors)], capsize=3, label=f"{cur}, {where}"
+            )
+    if not points:
+        ax.text(0.5, 0.5, "no finished run yet", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("training homes")
+    ax.set_ylabel(f"test {PRIMARY.label}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if points:
+        ax.legend(fontsize=7, loc="best")
+    ax.set_title(title + "  (solid: homes never trained in; dashed: the training homes)", fontsize=9)
+    save_figure(fig, path)
+    return Path(path)

@@ -1,0 +1,144 @@
+"""``benchmark study --homes``: a grid per number of training homes, tested on a benchmark of homes none of them
+trained in (the shape of the generalisation study on ``pointnav-unseen-v1``, on cheap procedural homes); its
+settings, refusals, table, figure and archive, and one real smoke study of 1 and 2 homes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from astarnav_core.atomic import write_json
+from benchmark.cli import main as cli_main
+from benchmark.study import StudyError, resolve_spec
+from benchmark.study.homes import HomesError, parse_homes
+from benchmark.study.homes_report import homes_points, homes_rows, plot_homes
+from benchmark.study.report import RunResult
+from benchmark.study.runner import RunCell, run_argv
+from benchmark.study.spec import save_spec
+from leaderboard import BenchmarkDef
+from leaderboard.benchmarks import _BENCHMARKS, register_benchmark_def
+from leaderboard.held_out import HeldOutHome
+
+HOMES = ("quantico-95", "quantico-96")
+BENCH = BenchmarkDef(
+    "unseen-study-test-v1", HOMES[0], "quantico", 95, n_episodes=1, episode_seed=4, held_out_homes=HOMES
+)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    register_benchmark_def(BENCH)
+    yield
+    _BENCHMARKS.pop(BENCH.name)
+
+
+def homes_spec(root, **given):
+    opts = dict(curricula="pointnav,swp10", seeds="1", preset="smoke", scene="quantico-1", homes="1,2")
+    return resolve_spec("gen", root, **(opts | {"benchmark": BENCH.name} | given))
+
+
+def test_each_home_count_is_a_grid_of_ordinary_runs_tested_on_the_benchmark(tmp_path):
+    spec = homes_spec(tmp_path, lattice_spacing=0.5)
+    assert spec.homes == (1, 2) and spec.benchmark == BENCH.name
+    cells = spec.cells()
+    assert [(c.label, c.training) for c in cells] == [
+        ("pointnav x1", ("quantico-1",)),
+        ("swp10 x1", ("quantico-1",)),
+        ("pointnav x2", ("quantico-1", "quantico-2")),
+        ("swp10 x2", ("quantico-1", "quantico-2")),
+    ]
+    names = [spec.run_name(c) for c in cells]
+    assert names[0] == f"pointnav-pointnav-quantico-1-smoke-s0-l0.5-on-{BENCH.name}"
+    assert names[3] == f"pointnav-swp10-quantico-1-2-smoke-s0-l0.5-on-{BENCH.name}"  # run's --scenes label
+    argv = run_argv(spec, RunCell(cells[3], names[3], "new"), tmp_path)
+    assert argv[argv.index("--scenes") + 1] == "quantico:1-2" and "--scene" not in argv
+    assert argv[argv.index("--benchmark") + 1] == BENCH.name and argv[argv.index("--lattice-spacing") + 1] == "0.5"
+    one = run_argv(spec, RunCell(cells[0], names[0], "new"), tmp_path)
+    assert one[one.index("--scene") + 1] == "quantico-1" and "--scenes" not in one
+    same = resolve_spec("same", tmp_path, "pointnav", "1", "smoke", scenes="quantico:1-2", benchmark=BENCH.name)
+    assert (same.scene, same.homes) == ("quantico-1", (2,))
+    plain = resolve_spec("plain", tmp_path, "pointnav", "1", "smoke")  # a study without homes names runs as before
+    assert plain.run_name(plain.cells()[0]) == "pointnav-pointnav-quantico-0-smoke-s0"
+
+
+def test_bad_homes_are_refused_with_the_reason(tmp_path):
+    for text in ("0", "1,1", "two", ""):
+        with pytest.raises(HomesError, match="--homes"):
+            parse_homes(text)
+    assert parse_homes("16,1,4") == (1, 4, 16)
+    with pytest.raises(HeldOutHome, match="home quantico-95 is held out by benchmark unseen-study-test-v1"):
+        homes_spec(tmp_path, scene="quantico-94", homes="1,2")  # 94 and 95: the second is a test home
+    with pytest.raises(HomesError, match="no FAMILY-SEED home"):
+        homes_spec(tmp_path, scene="my-lab")
+    with pytest.raises(HomesError, match="consecutive seeds of one family"):
+        resolve_spec("x", tmp_path, scenes="quantico-1,quantico-5", benchmark=BENCH.name)
+    with pytest.raises(StudyError, match="without --scene and --homes"):
+        resolve_spec("x", tmp_path, scenes="quantico:1-2", scene="quantico-1")
+    with pytest.raises(StudyError, match="without --homes, --scenes and --benchmark"):
+        homes_spec(tmp_path, curricula="swp10", transfer=True)
+    save_spec(homes_spec(tmp_path), tmp_path)
+    with pytest.raises(StudyError, match="was made with --homes 1,2, not 1,4"):
+        homes_spec(tmp_path, homes="1,4")
+    with pytest.raises(StudyError, match="was made with --lattice-spacing"):
+        homes_spec(tmp_path, lattice_spacing=0.3)
+
+
+def test_cli_names_a_bad_benchmark_in_one_line(tmp_path, capsys):
+    argv = ["study", "g", "--homes", "1,2", "--scene", "quantico-1", "--benchmark", "nowhere-v1"]
+    assert cli_main([*argv, "--data-root", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unknown benchmark 'nowhere-v1'" in err
+    assert not (tmp_path / "studies").exists()
+
+
+def finished(cell, spl, home_spl):
+    """A finished run with these per-episode SPLs on the test homes and this SPL on its training homes."""
+    eps = [{"spl": v, "success": float(v > 0), "softspl": v} for v in spl]
+    test = {k: float(np.mean([e[k] for e in eps])) for k in ("spl", "success", "softspl")}
+    homes = {h: {"spl": home_spl, "success": 1.0, "episodes": 2} for h in cell.training}
+    return RunResult(cell, cell.label, None, {"test": test, "test_episodes": eps, "test_homes": homes})
+
+
+def test_table_pairs_within_a_home_count_and_against_one_home(tmp_path):
+    spec = homes_spec(tmp_path)
+    c = {(cell.homes, cell.curriculum): cell for cell in spec.cells()}
+    results = [
+        finished(c[1, "pointnav"], [0.2, 0.4] * 30, 0.9),
+        finished(c[1, "swp10"], [0.2, 0.4] * 30, 0.8),
+        finished(c[2, "pointnav"], [0.6, 0.8] * 30, 0.7),
+    ]
+    rows = {(r[0], r[1]): r for r in homes_rows(spec, results)}
+    assert rows["1", "pointnav"][3] == "0.300" and rows["1", "pointnav"][5] == "0.900"
+    assert rows["1", "swp10"][6].startswith("+0.000") and rows["1", "swp10"][7] == "not distinguishable from PointNav"
+    assert rows["2", "pointnav"][8].startswith("+0.400 [") and rows["2", "pointnav"][9] == "beats 1 home"
+    assert rows["2", "swp10"][2] == "0/1" and rows["2", "swp10"][3] == "-"  # not finished: the row still reads
+    points = homes_points(results)
+    assert [(p.curriculum, p.homes) for p in points] == [("pointnav", 1), ("swp10", 1), ("pointnav", 2)]
+    out = plot_homes(points, tmp_path / "homes.png", "gen")
+    assert out.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benchmark(tmp_path, capsys):
+    root, archive = tmp_path / "data", tmp_path / "archive"
+    for where in (root, tmp_path / "other"):  # the study's runs are child processes: the data root defines it
+        write_json(where / "benchmarks" / f"{BENCH.name}.json", dataclasses.asdict(BENCH))
+    argv = ["study", "gen", "--preset", "smoke", "--curricula", "pointnav", "--seeds", "1", "--scene", "quantico-1"]
+    argv += ["--homes", "1,2", "--benchmark", BENCH.name, "--archive", str(archive), "--data-root", str(root)]
+    assert cli_main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| 1 | pointnav | 1/1 |" in out and "| 2 | pointnav | 1/1 |" in out and "homes: " in out
+    two = json.loads(
+        (root / "runs" / f"pointnav-pointnav-quantico-1-2-smoke-s0-on-{BENCH.name}" / "metrics.json").read_text()
+    )
+    assert [e["episode_id"] for e in two["test_episodes"]] == [f"{h}/0" for h in HOMES]
+    assert {h: m["episodes"] for h, m in two["test_homes"].items()} == {"quantico-1": 1, "quantico-2": 1}
+    assert (root / "studies" / "gen" / "homes.png").is_file() and (archive / "homes.png").is_file()
+    assert [p.name for p in (archive / "vaes").iterdir()] == ["smoke-quantico-1-2.safetensors"]
+    other = tmp_path / "other"  # a new machine: everything restored from the archive, nothing trained again
+    assert cli_main(["study", "gen", "--archive", str(archive), "--data-root", str(other)]) == 0
+    out = capsys.readouterr().out
+    assert "restored VAE smoke-quantico-1-2.safetensors" in out and "2 finished, 0 to resume, 0 to start" in out
