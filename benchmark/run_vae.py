@@ -47,7 +47,9 @@ def run_vae_path(bundle: SceneBundle, preset: ExperimentPreset, source: Path | N
         return own
     if source.parent.parent == bundle.path:  # the same scene's VAE: as it is
         return source
-    return own.with_name(f"{preset.vae_name}-from-{source.parent.parent.name}.safetensors")
+    # a scene's VAE (<scene>/vae/NAME) is named by its scene, a multi-home run's shared one (vaes/NAME) by itself
+    origin = source.parent.parent.name if source.parent.name == "vae" else source.stem
+    return own.with_name(f"{preset.vae_name}-from-{origin}.safetensors")
 
 
 def prepare_vae(

@@ -77,8 +77,10 @@ def test_bad_homes_are_refused_with_the_reason(tmp_path):
         resolve_spec("x", tmp_path, scenes="quantico-1,quantico-5", benchmark=BENCH.name)
     with pytest.raises(StudyError, match="without --scene and --homes"):
         resolve_spec("x", tmp_path, scenes="quantico:1-2", scene="quantico-1")
-    with pytest.raises(StudyError, match="without --homes, --scenes and --benchmark"):
-        homes_spec(tmp_path, curricula="swp10", transfer=True)
+    with pytest.raises(StudyError, match="give it without --benchmark, or with --homes"):
+        resolve_spec("x", tmp_path, "swp10", "1", "smoke", transfer=True, benchmark=BENCH.name)
+    with pytest.raises(HeldOutHome, match="home quantico-95 is held out"):  # the transfer home: the next seed
+        homes_spec(tmp_path, scene="quantico-93", homes="1,2", curricula="swp10", transfer=True)
     save_spec(homes_spec(tmp_path), tmp_path)
     with pytest.raises(StudyError, match="was made with --homes 1,2, not 1,4"):
         homes_spec(tmp_path, homes="1,4")
@@ -121,19 +123,56 @@ def test_table_pairs_within_a_home_count_and_against_one_home(tmp_path):
     assert out.stat().st_size > 10_000
 
 
+def history(level: float, episodes: int = 400) -> dict[str, list[float]]:
+    """A training history whose SPL climbs linearly to ``level`` over ``episodes`` final-goal episodes."""
+    spl = list(np.linspace(0.0, level, episodes))
+    return {"episode": list(range(1, episodes + 1)), "spl": spl, "success": spl, "stage": [0.0] * episodes}
+
+
+def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trained_in(tmp_path):
+    spec = homes_spec(tmp_path, homes="1,2,4", curricula="pointnav,swp10", transfer=True)
+    cells = spec.transfer_cells()
+    assert [(c.label, c.task, c.scene, c.init_from) for c in cells] == [
+        ("tl-swp10 x1", "pointnav_tl", "quantico-5", "swp10 x1"),
+        ("tl-swp10 x4", "pointnav_tl", "quantico-5", "swp10 x4"),
+        ("scratch-swp10", "pointnav", "quantico-5", None),
+    ]
+    assert [spec.run_name(c) for c in cells] == [  # tested in their own home, not on --benchmark
+        "pointnav_tl-swp10-quantico-5-smoke-s0-from-x1",
+        "pointnav_tl-swp10-quantico-5-smoke-s0-from-x4",
+        "pointnav-swp10-quantico-5-smoke-s0",
+    ]
+    argv = run_argv(spec, RunCell(cells[1], spec.run_name(cells[1]), "new", init="src"), tmp_path)
+    assert "--benchmark" not in argv and argv[argv.index("--init") + 1] == "src"
+    from benchmark.study.homes_report import transfer_rows
+
+    tl1, tl4, scratch = (
+        finished(cells[0], [0.5] * 40, 0.0),
+        finished(cells[1], [0.9] * 40, 0.0),
+        finished(cells[2], [0.5, 0.7] * 20, 0.0),
+    )
+    tl1.history, tl4.history, scratch.history = history(0.6), history(0.9), history(0.6)
+    rows = {r[0]: r for r in transfer_rows(spec, [tl1, tl4, scratch])}
+    assert rows["scratch-swp10"][4] == "reference" and rows["scratch-swp10"][6] != "not reached"
+    assert rows["tl-swp10 x4"][5] == "beats scratch" and rows["tl-swp10 x1"][5] == "below scratch"
+    level = float(np.mean(np.linspace(0.0, 0.6, 400)[-200:]))  # scratch's final 200-episode SPL
+    first = next(k for k in range(200, 401) if np.mean(np.linspace(0.0, 0.9, 400)[k - 200 : k]) >= level)
+    assert rows["tl-swp10 x4"][6] == f"{first:,}" and int(rows["tl-swp10 x4"][6]) < int(rows["scratch-swp10"][6])
+
+
 @pytest.mark.slow
 def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benchmark(tmp_path, capsys):
     root, archive = tmp_path / "data", tmp_path / "archive"
     for where in (root, tmp_path / "other"):  # the study's runs are child processes: the data root defines it
         write_json(where / "benchmarks" / f"{BENCH.name}.json", dataclasses.asdict(BENCH))
-    argv = ["study", "gen", "--preset", "smoke", "--curricula", "pointnav", "--seeds", "1", "--scene", "quantico-1"]
-    argv += ["--homes", "1,2", "--benchmark", BENCH.name, "--archive", str(archive), "--data-root", str(root)]
-    assert cli_main(argv) == 0
+    argv = ["study", "gen", "--preset", "smoke", "--curricula", "swp10", "--seeds", "1", "--scene", "quantico-1"]
+    argv += ["--homes", "1,2", "--benchmark", BENCH.name, "--transfer", "--archive", str(archive)]
+    assert cli_main([*argv, "--data-root", str(root)]) == 0
     out = capsys.readouterr().out
-    assert "| 1 | pointnav | 1/1 |" in out and "| 2 | pointnav | 1/1 |" in out and "homes: " in out
-    two = json.loads(
-        (root / "runs" / f"pointnav-pointnav-quantico-1-2-smoke-s0-on-{BENCH.name}" / "metrics.json").read_text()
-    )
+    assert "| 1 | swp10 | 1/1 |" in out and "| 2 | swp10 | 1/1 |" in out and "homes: " in out
+    assert "| tl-swp10 x2 | best swp10 x2 run |" in out and "| scratch-swp10 | random policy |" in out
+    run_two = root / "runs" / f"pointnav-swp10-quantico-1-2-smoke-s0-on-{BENCH.name}"
+    two = json.loads((run_two / "metrics.json").read_text())
     assert [e["episode_id"] for e in two["test_episodes"]] == [f"{h}/0" for h in HOMES]
     assert {h: m["episodes"] for h, m in two["test_homes"].items()} == {"quantico-1": 1, "quantico-2": 1}
     assert (root / "studies" / "gen" / "homes.png").is_file() and (archive / "homes.png").is_file()
@@ -142,3 +181,7 @@ def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benc
     assert cli_main(["study", "gen", "--archive", str(archive), "--data-root", str(other)]) == 0
     out = capsys.readouterr().out
     assert "restored VAE smoke-quantico-1-2.safetensors" in out and "2 finished, 0 to resume, 0 to start" in out
+    assert "3 finished, 0 to resume, 0 to start" in out  # the transfer runs too
+    tl2 = json.loads((root / "runs" / "pointnav_tl-swp10-quantico-3-smoke-s0-from-x2" / "config.json").read_text())
+    assert tl2["init"].startswith(str(run_two / "checkpoints"))
+    assert tl2["vae"].endswith("quantico-3/vae/smoke-from-smoke-quantico-1-2.safetensors")

@@ -154,7 +154,7 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
         if entry is not None:
             with gzip.open(tmp / BOARD_FILE, "wt") as fh:
                 json.dump(portable(entry, root), fh)
-        if cell.curriculum in {c.init_from for c in spec.transfer_cells()}:
+        if cell.label in {c.init_from for c in spec.transfer_cells()}:
             ckpt = json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
             (tmp / ckpt).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(run_dir / ckpt, tmp / ckpt)

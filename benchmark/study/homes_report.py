@@ -13,8 +13,8 @@ import numpy as np
 from agents.policy.plots import plt, save_figure
 
 from .report import PRIMARY, RunResult, episode_means
-from .spec import BASELINE_CURRICULUM, StudySpec
-from .stats import MeanCI, Paired, paired_difference, t_interval
+from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, StudySpec
+from .stats import EFFICIENCY_WINDOW, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
 
 HOMES_HEAD = (
     "training homes",
@@ -51,8 +51,14 @@ class HomesPoint:
     success: MeanCI
 
 
+def grid_results(spec: StudySpec, results: Sequence[RunResult]) -> list[RunResult]:
+    """The finished runs of the grid (not the transfer's)."""
+    grid = set(spec.cells())
+    return [r for r in results if r.cell in grid]
+
+
 def group(results: Sequence[RunResult]) -> dict[tuple[int, str], list[RunResult]]:
-    """Finished runs by (home count, curriculum), in grid order."""
+    """Finished grid runs by (home count, curriculum), in grid order."""
     out: dict[tuple[int, str], list[RunResult]] = {}
     for r in results:
         out.setdefault((r.cell.homes, r.cell.curriculum), []).append(r)
@@ -79,6 +85,7 @@ def _paired(mine: list[RunResult], ref: list[RunResult]) -> Paired | None:
 
 def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
     """One row per (home count, curriculum) of the grid, finished or not."""
+    results = grid_results(spec, results)
     by = group(results)
     points = {(p.homes, p.curriculum): p for p in homes_points(results)}
     rows = []
@@ -132,3 +139,73 @@ def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "") -> Pat
     ax.set_title(title + "  (solid: homes never trained in; dashed: the training homes)", fontsize=9)
     save_figure(fig, path)
     return Path(path)
+
+
+TRANSFER_HEAD = (
+    "run",
+    "starts from",
+    "SPL",
+    "success",
+    "vs scratch (paired)",
+    "verdict",
+    "training episodes to scratch's final SPL",
+)
+
+
+def final_level(run: RunResult, window: int = EFFICIENCY_WINDOW) -> float | None:
+    """A run's training SPL at its end: the mean over its last ``window`` final-goal episodes."""
+    h = run.history
+    if not h or not h.get("spl"):
+        return None
+    final = np.asarray(h["stage"]) == max(h["stage"])
+    spl = np.asarray(h["spl"], dtype=np.float64)[final]
+    return float(spl[-window:].mean()) if len(spl) >= window else None
+
+
+def episodes_to_level(run: RunResult, level: float | None) -> int | None:
+    """Training episodes until ``run``'s running SPL on final-goal episodes first reaches ``level``."""
+    h = run.history
+    if level is None or not h or not h.get("spl"):
+        return None
+    return episodes_to_success(h["episode"], h["spl"], h["stage"], max(h["stage"]), threshold=level)
+
+
+def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
+    """TL-SWP from each home count's best SWP-10 run and SWP-10 from scratch, in the home none trained in."""
+    cells = spec.transfer_cells()
+    by = {c.label: [r for r in results if r.cell == c] for c in cells}
+    scratch = cells[-1].label
+    level = final_level(by[scratch][0]) if by[scratch] else None
+    rows = []
+    for cell in cells:
+        runs = by[cell.label]
+        paired = None if cell.label == scratch else _paired(runs, by[scratch])
+        reached = episodes_to_level(runs[0], level) if runs else None
+        rows.append(
+            [
+                cell.label,
+                f"best {cell.init_from} run" if cell.init_from else "random policy",
+                f"{runs[0].test[PRIMARY.name]:.3f}" if runs else "-",
+                f"{runs[0].test.get('success', float('nan')):.3f}" if runs else "-",
+                "reference" if cell.label == scratch else (str(paired) if paired else "-"),
+                paired.verdict("scratch") if paired else "-",
+                "-" if not runs or level is None else (f"{reached:,}" if reached is not None else "not reached"),
+            ]
+        )
+    return rows
+
+
+def transfer_section(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
+    """The transfer's paragraph and table (markdown)."""
+    from .report import markdown_table
+
+    there = spec.transfer_cells()[-1].scene
+    text = (
+        f"Transfer to {there}, a home no run above trained in (its own test episodes): TL-SWP fine-tunes the "
+        f"best {TRANSFER_CURRICULUM} run (by test SPL) of the smallest and of the largest home count; scratch "
+        f"trains {TRANSFER_CURRICULUM} there from a random policy; all at the same budget, seed "
+        f"{spec.seeds[0]}. Training episodes to scratch's final SPL: the first training episode at which the "
+        f"running SPL over {EFFICIENCY_WINDOW} final-goal episodes reaches scratch's over its last "
+        f"{EFFICIENCY_WINDOW}."
+    )
+    return [text, markdown_table(TRANSFER_HEAD, transfer_rows(spec, results))]

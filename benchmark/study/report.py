@@ -280,7 +280,11 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
     writer.writerows(r.csv_row(spec) for r in results)
     head, rows = grid_table(spec, results)
     parts = ["\n".join(describe(spec, results)), markdown_table(head, rows)]
-    if spec.transfer:
+    if spec.transfer and spec.homes:
+        from .homes_report import transfer_section
+
+        parts += transfer_section(spec, results)
+    elif spec.transfer:
         parts += [
             f"Transfer to {transfer_scene(spec.task, spec.scene)} (its benchmark's held-out episodes): "
             "TL-SWP fine-tunes the best "

@@ -66,7 +66,7 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         "budget": spec.budget,
         "inputs": spec.inputs,
         "scenes": list(cell.training),
-        "benchmark": spec.benchmark,
+        "benchmark": spec.tested_on(cell),
         "lattice_spacing": spacing(spec),
     }
     cfg = load_run_config(cfg_path)
@@ -117,7 +117,7 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
         "--inputs",
         spec.inputs,
     ]
-    argv += ["--benchmark", spec.benchmark] if spec.benchmark else []
+    argv += ["--benchmark", spec.tested_on(c)] if spec.tested_on(c) else []
     argv += ["--lattice-spacing", f"{spec.lattice_spacing:g}"] if spec.lattice_spacing else []
     return argv + (["--init", rc.init] if rc.init else [])
 
@@ -146,7 +146,7 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
         preset=preset,
         obs=preset.obs,
         scenes=cell.training,
-        benchmark=spec.benchmark,
+        benchmark=spec.tested_on(cell),
     )
     cfg, inputs = prepare_homes(cfg, root) if cfg.multi_home else prepare_inputs(cfg, root)
     if cfg.obs == "cached":

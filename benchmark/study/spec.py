@@ -110,12 +110,15 @@ class StudySpec:
 
     def run_name(self, cell: Cell) -> str:
         """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's, the
-        lattice spacing when given and the test benchmark when it is not the home's own."""
+        lattice spacing when given, the source's home count of a homes study's TL-SWP and the test benchmark when
+        it is not the home's own."""
         name = f"{cell.task}-{cell.curriculum}-{scenes_label(cell.training)}-{self.preset}-s{cell.seed}"
         name += "" if self.inputs == DEFAULT_PROFILE else f"-{self.inputs}"
         name += "" if self.budget == get_preset(self.preset).budget else f"-b{self.budget}"
         name += f"-l{self.lattice_spacing:g}" if self.lattice_spacing else ""
-        return name + (f"-on-{self.benchmark}" if self.benchmark else "")
+        if self.homes and cell.init_from:  # one TL-SWP run per source home count
+            name += f"-from-x{next(c.homes for c in self.cells() if c.label == cell.init_from)}"
+        return name + (f"-on-{self.tested_on(cell)}" if self.tested_on(cell) else "")
 
     def cells(self) -> list[Cell]:
         """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once.
@@ -132,10 +135,24 @@ class StudySpec:
 
     def transfer_cells(self) -> list[Cell]:
         """``--transfer``: TL-SWP (fine-tune the best SWP-10 run on the other home) and SWP-10 from scratch there,
-        at the same budget, first seed; both tested on the transfer benchmark. Run after the grid."""
+        at the same budget, first seed; both tested on the transfer benchmark. Run after the grid.
+
+        With ``homes``: the other home is the family's next seed after the largest set's (a home no run trained
+        in, tested on its own test episodes), and TL-SWP starts once from the smallest and once from the largest
+        home count's best SWP-10 run."""
         if not self.transfer:
             return []
-        seed, there = self.seeds[0], transfer_scene(self.task, self.scene)
+        seed = self.seeds[0]
+        if self.homes:
+            there = home_set(self.scene, max(self.homes) + 1)[-1]
+            sources = dict.fromkeys((min(self.homes), max(self.homes)))
+            tl = [
+                Cell(f"tl-{TRANSFER_CURRICULUM} x{n}", "pointnav_tl", TRANSFER_CURRICULUM, there, seed,
+                     init_from=f"{TRANSFER_CURRICULUM} x{n}")
+                for n in sources
+            ]  # fmt: skip
+            return [*tl, Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed)]
+        there = transfer_scene(self.task, self.scene)
         return [
             Cell(
                 f"tl-{TRANSFER_CURRICULUM}",
@@ -147,6 +164,10 @@ class StudySpec:
             ),
             Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed),
         ]
+
+    def tested_on(self, cell: Cell) -> str:
+        """``--benchmark`` for a grid cell ("" for a transfer cell, tested in its own home, and without one)."""
+        return self.benchmark if self.benchmark and cell not in self.transfer_cells() else ""
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -173,7 +194,7 @@ def cell_benchmark(spec: StudySpec, cell: Cell, root: Path | None = None) -> str
     """The benchmark a cell's run is tested and ranked on: the study's ``--benchmark``, else its home's own."""
     from benchmark.record import benchmark_for
 
-    return spec.benchmark or benchmark_for(cell.task, cell.scene, root=root)
+    return spec.tested_on(cell) or benchmark_for(cell.task, cell.scene, root=root)
 
 
 def transfer_scene(task: str, scene: str) -> str:
@@ -198,12 +219,12 @@ def check_new_spec(spec: StudySpec) -> None:
         raise StudyError(
             f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run: add {TRANSFER_CURRICULUM} to --curricula"
         )
-    if spec.transfer and (spec.homes or spec.benchmark):
+    if spec.transfer and spec.benchmark and not spec.homes:
         raise StudyError(
-            "--transfer fine-tunes the best run of a one-home grid on its own benchmark: give it "
-            "without --homes, --scenes and --benchmark"
+            "--transfer fine-tunes a one-home grid's best run on its benchmark's other home: "
+            "give it without --benchmark, or with --homes"
         )
-    check_trainable(dict.fromkeys(h for c in spec.cells() for h in c.training))
+    check_trainable(dict.fromkeys(h for c in [*spec.cells(), *spec.transfer_cells()] for h in c.training))
     spec.transfer_cells()  # a transfer home is named now, before anything runs
 
 

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from .archive import restore, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
-from .homes_report import homes_points, plot_homes
+from .homes_report import grid_results, homes_points, plot_homes
 from .report import best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
 from .spec import StudyError, StudySpec, cell_benchmark, save_spec, study_dir
@@ -52,7 +52,7 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     navmap = SceneBundle.load(shown, root).navmap if results else None
     out["paths"] = plot_paths(navmap, path_agents(spec, root), folder / "paths.png")
     if spec.homes:
-        out["homes"] = plot_homes(homes_points(results), folder / "homes.png", f"study {spec.name}")
+        out["homes"] = plot_homes(homes_points(grid_results(spec, results)), folder / "homes.png", f"study {spec.name}")
     return out
 
 
@@ -93,9 +93,12 @@ def run_study(
     failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
-        cells = spec.transfer_cells()
-        best = best_run(collect(spec, root), cells[0].init_from)
-        phase = [classify(spec, root, c, init=best.run if best and c.init_from else None) for c in cells]
+        results = collect(spec, root)
+        best = {c.init_from: best_run(results, c.init_from) for c in spec.transfer_cells() if c.init_from}
+        phase = [
+            classify(spec, root, c, init=best[c.init_from].run if c.init_from and best[c.init_from] else None)
+            for c in spec.transfer_cells()
+        ]
         failures = _run_phase(spec, root, phase, jobs, progress, device, gpus, keep)
         ran += [c for c in phase if c.status != "done"]
     out = write_all(spec, root)
