@@ -24,7 +24,7 @@ from leaderboard.held_out import HeldOutHome
 
 HOMES = ("quantico-95", "quantico-96")
 BENCH = BenchmarkDef(
-    "unseen-study-test-v1", HOMES[0], "quantico", 95, n_episodes=1, episode_seed=4, held_out_homes=HOMES
+    "unseen-st-v1", HOMES[0], "quantico", 95, n_episodes=1, episode_seed=4, held_out_homes=HOMES
 )
 
 
@@ -60,6 +60,8 @@ def test_each_home_count_is_a_grid_of_ordinary_runs_tested_on_the_benchmark(tmp_
     assert one[one.index("--scene") + 1] == "quantico-1" and "--scenes" not in one
     same = resolve_spec("same", tmp_path, "pointnav", "1", "smoke", scenes="quantico:1-2", benchmark=BENCH.name)
     assert (same.scene, same.homes) == ("quantico-1", (2,))
+    unseen = resolve_spec("u", tmp_path, scene="gibson-quantico-0", homes="16", benchmark="pointnav-unseen-v1")
+    assert unseen.run_name(unseen.cells()[-1]) == "pointnav-fwp-gibson-quantico-0-15-cpu-s2-on-unseen-v1"  # <= 64
     plain = resolve_spec("plain", tmp_path, "pointnav", "1", "smoke")  # a study without homes names runs as before
     assert plain.run_name(plain.cells()[0]) == "pointnav-pointnav-quantico-0-smoke-s0"
 
@@ -69,7 +71,7 @@ def test_bad_homes_are_refused_with_the_reason(tmp_path):
         with pytest.raises(HomesError, match="--homes"):
             parse_homes(text)
     assert parse_homes("16,1,4") == (1, 4, 16)
-    with pytest.raises(HeldOutHome, match="home quantico-95 is held out by benchmark unseen-study-test-v1"):
+    with pytest.raises(HeldOutHome, match="home quantico-95 is held out by benchmark unseen-st-v1"):
         homes_spec(tmp_path, scene="quantico-94", homes="1,2")  # 94 and 95: the second is a test home
     with pytest.raises(HomesError, match="no FAMILY-SEED home"):
         homes_spec(tmp_path, scene="my-lab")

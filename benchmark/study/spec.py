@@ -118,7 +118,8 @@ class StudySpec:
         name += f"-l{self.lattice_spacing:g}" if self.lattice_spacing else ""
         if self.homes and cell.init_from:  # one TL-SWP run per source home count
             name += f"-from-x{next(c.homes for c in self.cells() if c.label == cell.init_from)}"
-        return name + (f"-on-{self.tested_on(cell)}" if self.tested_on(cell) else "")
+        bench = self.tested_on(cell).removeprefix(f"{self.task}-")  # pointnav-unseen-v1: -on-unseen-v1
+        return name + (f"-on-{bench}" if bench else "")
 
     def cells(self) -> list[Cell]:
         """Every (curriculum, seed) of the grid, seed-major: a study stopped early has every curriculum once.
@@ -224,7 +225,10 @@ def check_new_spec(spec: StudySpec) -> None:
             "--transfer fine-tunes a one-home grid's best run on its benchmark's other home: "
             "give it without --benchmark, or with --homes"
         )
-    check_trainable(dict.fromkeys(h for c in [*spec.cells(), *spec.transfer_cells()] for h in c.training))
+    cells = [*spec.cells(), *spec.transfer_cells()]
+    check_trainable(dict.fromkeys(h for c in cells for h in c.training))
+    for cell in cells:  # a run name the settings make too long is refused now, not after the first runs
+        check_name(spec.run_name(cell), "run name")
     spec.transfer_cells()  # a transfer home is named now, before anything runs
 
 
