@@ -23,9 +23,7 @@ from leaderboard.benchmarks import _BENCHMARKS, register_benchmark_def
 from leaderboard.held_out import HeldOutHome
 
 HOMES = ("quantico-95", "quantico-96")
-BENCH = BenchmarkDef(
-    "unseen-st-v1", HOMES[0], "quantico", 95, n_episodes=1, episode_seed=4, held_out_homes=HOMES
-)
+BENCH = BenchmarkDef("unseen-st-v1", HOMES[0], "quantico", 95, n_episodes=1, episode_seed=4, held_out_homes=HOMES)
 
 
 @pytest.fixture(scope="module", autouse=True)
