@@ -41,7 +41,7 @@ def test_the_declaration_drives_store_ranking_and_study():
     labels = [m.label for m in metric_spec.shown_specs()]
     assert labels == ["SPL", "success", "SoftSPL"]
     assert COLUMNS[3:6] == tuple(labels) and TABLE_HEAD[3:6] == tuple(labels)
-    assert CSV_FIELDS[6:9] == tuple(m.name for m in metric_spec.shown_specs())
+    assert CSV_FIELDS[7:10] == tuple(m.name for m in metric_spec.shown_specs())  # after curriculum .. test_waypoints
     assert spec_of("never_registered") == MetricSpec("never_registered")  # a store's metric, plugin not loaded
 
 
