@@ -35,7 +35,8 @@ from .submission import Submission
 
 __all__ = ["EvalLimits", "EvalResult", "evaluate", "waypoint_goals"]
 
-HEARTBEAT_S = 5.0  # how often a playing child tells the parent it is alive
+HEARTBEAT_S = 5.0  # how often a playing child tells the parent it is alive (and how much CPU time it has used)
+WALL_FACTOR = 4.0  # the whole evaluation's wall-clock backstop: this many times its CPU-time limit
 EXIT_GRACE_S = 30.0  # how long a finished child may take to exit (close its env) before it is killed
 
 
@@ -46,6 +47,8 @@ class EvalLimits:
     # CPU seconds one episode may take in the evaluator (a 500-step episode, 8 played at once, takes ~120 s of a
     # 2-core CPU); the parent also ends a child that finishes no step for this many wall-clock seconds
     episode_s: float = 600.0
+    # CPU seconds the evaluator's process may use in all (other jobs on the machine do not count against an agent);
+    # the parent also ends it after WALL_FACTOR times this in wall-clock time
     total_s: float = 4 * 3600.0
     startup_s: float = 600.0
     keep_trajectories: int = 8
@@ -215,7 +218,7 @@ class _Heartbeat:
     def __call__(self) -> None:
         now = time.monotonic()
         if now - self.last >= self.every_s:
-            self.conn.send(("alive",))
+            self.conn.send(("alive", time.process_time()))
             self.last = now
 
 
@@ -279,20 +282,20 @@ def evaluate(
 
 def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalResult, bar: tqdm) -> None:
     """Receive the child's messages until done, failure, death or a time limit."""
-    ready, last = False, time.monotonic()
+    ready, last, wall_s = False, time.monotonic(), WALL_FACTOR * limits.total_s
     while True:
         now = time.monotonic()
-        total_left = start + limits.total_s - now
+        total_left = start + wall_s - now
         step_left = last + (limits.episode_s if ready else limits.startup_s) - now
         if min(total_left, step_left) <= 0 or not recv.poll(min(total_left, step_left)):
-            if total_left <= step_left and not ready and limits.total_s < limits.startup_s:
+            if total_left <= step_left and not ready and wall_s < limits.startup_s:
                 raise LimitTooShort(
-                    f"the evaluation's total time limit ({limits.total_s:g} s) ran out before the env and agent "
+                    f"the evaluation's total time limit ({wall_s:g} s of wall time) ran out before the env and agent "
                     f"were ready (they may take up to {limits.startup_s:g} s): not the agent's fault, nothing "
                     "recorded; give a longer --timeout"
                 )
             if total_left <= step_left:
-                result.reason, result.detail = "total time limit", f"evaluation ran past {limits.total_s:g} s"
+                result.reason, result.detail = "total time limit", f"evaluation ran past {wall_s:g} s of wall time"
             elif not ready:
                 result.reason, result.detail = (
                     "startup time limit",
@@ -310,6 +313,10 @@ def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalR
             result.detail = f"evaluation process died (exit code {proc.exitcode}) after {len(result.episodes)} episodes"
             return
         last = time.monotonic()
+        if msg[0] == "alive" and len(msg) > 1 and msg[1] > limits.total_s:
+            result.reason = "total time limit"
+            result.detail = f"evaluation used {msg[1]:.0f} s of CPU time, past its {limits.total_s:g} s"
+            return
         if msg[0] == "ready":
             ready = True
         elif msg[0] == "episode":

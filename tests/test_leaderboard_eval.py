@@ -88,6 +88,16 @@ class HangingAgent(CrashingAgent):
         time.sleep(3600)
 
 
+class SpinningAgent(CrashingAgent):
+    """Computes for 0.5 s of CPU time before every action."""
+
+    def act(self, obs):
+        end = time.process_time() + 0.5
+        while time.process_time() < end:  # busy: the evaluator's CPU time runs
+            continue
+        return torch.zeros(1, dtype=torch.long)
+
+
 class WritesMarker:
     """Unpickling this would call ``open(marker, 'w')``."""
 
@@ -114,9 +124,13 @@ def hanging_agent(env, manifest, ctx):
     return HangingAgent()
 
 
+def spinning_agent(env, manifest, ctx):
+    return SpinningAgent()
+
+
 def _register_test_kinds() -> None:
     register_benchmark_def(BENCH)
-    for kind in ("field", "crashing", "nan", "hanging"):
+    for kind in ("field", "crashing", "nan", "hanging", "spinning"):
         register_kind(f"test-{kind}", f"{__name__}:{kind}_agent")
 
 
@@ -192,6 +206,17 @@ def test_agent_past_its_time_limit_is_killed(root):
     assert out.status == "failed" and out.result.reason == "episode time limit"
     assert out.result.detail == "episode 0: no step finished in 3 s"
     assert all(s["name"] != "sleepy" for s in Store.open(root).submissions())
+
+
+@pytest.mark.slow
+def test_an_evaluation_past_its_total_cpu_time_is_ended(root):
+    limits = EvalLimits(episode_s=300, total_s=30, startup_s=300, progress=False)
+    out = submit(baseline(root, "test-spinning"), "spinner", BENCH.name, root, limits=limits)
+    # the whole evaluation's limit counts the evaluator's CPU time (start-up included), so a loaded machine does
+    # not end it early; its wall-clock backstop is WALL_FACTOR times longer
+    assert out.status == "failed" and out.result.reason == "total time limit"
+    assert "s of CPU time, past its 30 s" in out.result.detail
+    assert all(s["name"] != "spinner" for s in Store.open(root).submissions())
 
 
 def test_bad_input_is_refused_without_rows(root, tmp_path):

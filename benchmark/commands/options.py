@@ -9,6 +9,7 @@ from astarnav_core.paths import DEFAULT_DATA_ROOT, ENV_VAR
 from astarnav_core.seeds import SEED_MAX
 from benchmark.validate import seconds_at_least, seed_int
 from leaderboard import DEFAULT_BENCHMARK, EvalLimits, benchmark_names
+from leaderboard.evaluate import WALL_FACTOR
 
 DATA_ROOT_HELP = f"where scenes, runs and the leaderboard live (default: ${ENV_VAR} or {DEFAULT_DATA_ROOT})"
 
@@ -74,7 +75,13 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
         EvalLimits.episode_s,
         "one episode (of the evaluator's CPU time, so other jobs do not fail an agent; a blocked step fails)",
     )
-    _add_seconds_option(p, "--timeout", EvalLimits.MIN_TOTAL_S, EvalLimits.total_s, "the whole evaluation")
+    _add_seconds_option(
+        p,
+        "--timeout",
+        EvalLimits.MIN_TOTAL_S,
+        EvalLimits.total_s,
+        f"the whole evaluation (of the evaluator's CPU time; ended after {WALL_FACTOR:g}x this in wall time)",
+    )
     p.add_argument("--seed", type=seed_int, default=0, help=f"evaluation seed, 0..{SEED_MAX} (default 0)")
 
 
