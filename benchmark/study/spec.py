@@ -147,12 +147,12 @@ class StudySpec:
         if self.homes:
             there = home_set(self.scene, max(self.homes) + 1)[-1]
             sources = dict.fromkeys((min(self.homes), max(self.homes)))
-            tl = [
-                Cell(f"tl-{TRANSFER_CURRICULUM} x{n}", "pointnav_tl", TRANSFER_CURRICULUM, there, seed,
-                     init_from=f"{TRANSFER_CURRICULUM} x{n}")
+            label, tl = f"{TRANSFER_CURRICULUM} x", f"tl-{TRANSFER_CURRICULUM} x"
+            fine_tunes = [
+                Cell(f"{tl}{n}", "pointnav_tl", TRANSFER_CURRICULUM, there, seed, init_from=f"{label}{n}")
                 for n in sources
-            ]  # fmt: skip
-            return [*tl, Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed)]
+            ]
+            return [*fine_tunes, Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed)]
         there = transfer_scene(self.task, self.scene)
         return [
             Cell(
@@ -212,8 +212,8 @@ def transfer_scene(task: str, scene: str) -> str:
 
 
 def check_new_spec(spec: StudySpec) -> None:
-    """What a new study cannot do, refused before anything runs: a transfer without its SWP-10 row or with
-    several homes, or training homes a benchmark holds out."""
+    """What a new study cannot do, refused before anything runs: a transfer without its SWP-10 row, or of a
+    one-home grid tested elsewhere; training homes a benchmark holds out; a run name too long."""
     from leaderboard.held_out import check_trainable
 
     if spec.transfer and TRANSFER_CURRICULUM not in spec.curricula:
@@ -229,7 +229,6 @@ def check_new_spec(spec: StudySpec) -> None:
     check_trainable(dict.fromkeys(h for c in cells for h in c.training))
     for cell in cells:  # a run name the settings make too long is refused now, not after the first runs
         check_name(spec.run_name(cell), "run name")
-    spec.transfer_cells()  # a transfer home is named now, before anything runs
 
 
 def study_dir(root: Path, name: str) -> Path:
