@@ -5,13 +5,14 @@ can be built, before anything is written."""
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name, scenes_dir
-from scene_import.families import family_of, scene_family_names, scenes_label
+from scene_import.families import consecutive_seeds, family_of, scene_family_names, scenes_label
 
-__all__ = ["SceneSpecError", "check_homes_exist", "parse_scenes", "scenes_label"]
+__all__ = ["SceneSpecError", "check_homes_exist", "parse_scenes", "scenes_label", "scenes_option"]
 
 _RANGE = re.compile(r"^(?P<a>\d+)-(?P<b>\d+)$")
 
@@ -57,3 +58,9 @@ def check_homes_exist(scenes: tuple[str, ...], root: Path, spec: str) -> None:
                 f"--scenes {spec}: home {name} is no scene of this data root and no FAMILY-N of a registered "
                 f"family ({', '.join(scene_family_names())}); import it first (`benchmark scenes import`)"
             )
+
+
+def scenes_option(scenes: Sequence[str]) -> str:
+    """The ``--scenes`` value of these homes: ``FAMILY:A-B`` for consecutive seeds of one family, else the names."""
+    run = consecutive_seeds(scenes)
+    return f"{run[0]}:{run[1]}-{run[2]}" if run else ",".join(scenes)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
@@ -52,16 +52,25 @@ def family_of(scene: str) -> tuple[str, int] | None:
     return match.group("family"), int(match.group("seed"))
 
 
+def consecutive_seeds(scenes: Sequence[str]) -> tuple[str, int, int] | None:
+    """``(family, first seed, last seed)`` when ``scenes`` are consecutive seeds of one registered family, else None."""
+    fams = [family_of(s) for s in scenes]
+    if not fams or not all(fams) or len({f[0] for f in fams}) != 1:  # type: ignore[index]
+        return None
+    seeds = [f[1] for f in fams]  # type: ignore[index]
+    if seeds != list(range(seeds[0], seeds[0] + len(seeds))):
+        return None
+    return fams[0][0], seeds[0], seeds[-1]  # type: ignore[index]
+
+
 def scenes_label(scenes: tuple[str, ...]) -> str:
     """What a run name says of its homes: the one home's name, ``FAMILY-A-B`` for consecutive seeds of one family,
     else the first home, the count and a hash of the list (``quantico-0-3homes-1a2b3c``)."""
     if len(scenes) == 1:
         return scenes[0]
-    fams = [family_of(s) for s in scenes]
-    if all(fams) and len({f[0] for f in fams}) == 1:  # type: ignore[index]
-        seeds = [f[1] for f in fams]  # type: ignore[index]
-        if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-            return f"{fams[0][0]}-{seeds[0]}-{seeds[-1]}"  # type: ignore[index]
+    run = consecutive_seeds(scenes)
+    if run is not None:
+        return f"{run[0]}-{run[1]}-{run[2]}"
     digest = hashlib.sha256(",".join(scenes).encode()).hexdigest()[:6]
     return f"{scenes[0]}-{len(scenes)}homes-{digest}"
 

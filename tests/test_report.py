@@ -159,6 +159,26 @@ def test_the_run_command_is_rebuilt_from_config_json():
         "benchmark run --task pointnav_tl --curriculum swp10 --seed 1 --budget 400000 --obs rendered "
         "--init src-run --nproc 2"
     )
+    homes = {"task": "pointnav", "curriculum": "fwp", "scene": "gibson-quantico-0", "inputs": "paper",
+             "scenes": [f"gibson-quantico-{k}" for k in range(4)], "benchmark": "pointnav-unseen-v1",
+             "preset": {**CPU_PRESET, "lattice_spacing": 0.2}}  # fmt: skip
+    assert run_command(homes) == (
+        "benchmark run --task pointnav --curriculum fwp --scenes gibson-quantico:0-3 --inputs paper "
+        "--benchmark pointnav-unseen-v1 --lattice-spacing 0.2"
+    )
+    assert run_command({**homes, "scenes": ["quantico-0", "pleasant-1"]}).count("--scenes quantico-0,pleasant-1") == 1
+
+
+def test_the_study_command_carries_every_setting_of_its_study_json():
+    from benchmark.results_doc import study_command
+    from benchmark.study.spec import StudySpec
+
+    gen = StudySpec("gen", ("pointnav", "fwp"), (0, 1, 2), "cpu", 2_500_000, scene="gibson-quantico-0",
+                    homes=(1, 4), benchmark="pointnav-unseen-v1", inputs="paper", lattice_spacing=0.2)  # fmt: skip
+    assert study_command(gen.to_dict()) == (
+        "`benchmark study gen --curricula pointnav,fwp --seeds 0,1,2 --preset cpu --budget 2500000 "
+        "--scene gibson-quantico-0 --inputs paper --homes 1,4 --benchmark pointnav-unseen-v1 --lattice-spacing 0.2`"
+    )
 
 
 def test_the_machine_is_described_by_its_cpu_model(tmp_path):

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from benchmark.presets import get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
 from benchmark.rundir import run_path, started
-from scene_import.families import family_of
+from benchmark.scene_spec import scenes_option
 
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
 
@@ -87,10 +87,7 @@ def spacing(spec: StudySpec) -> float:
 
 def homes_argv(cell: Cell) -> list[str]:
     """``--scene HOME``, or ``--scenes FAMILY:A-B`` for a cell of several homes (consecutive seeds of a family)."""
-    if cell.homes == 1:
-        return ["--scene", cell.scene]
-    family, seed = family_of(cell.scene)  # type: ignore[misc]
-    return ["--scenes", f"{family}:{seed}-{seed + cell.homes - 1}"]
+    return ["--scene", cell.scene] if cell.homes == 1 else ["--scenes", scenes_option(cell.training)]
 
 
 def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> list[str]:
