@@ -65,17 +65,19 @@ def group(results: Sequence[RunResult]) -> dict[tuple[int, str], list[RunResult]
     return out
 
 
+def homes_point(n: int, cur: str, runs: Sequence[RunResult]) -> HomesPoint:
+    """The seeds' mean ± CI of one (home count, curriculum) (``-`` where no run finished)."""
+    return HomesPoint(
+        cur,
+        n,
+        t_interval([r.test.get(PRIMARY.name) for r in runs]),
+        t_interval([training_homes_mean(r) for r in runs]),
+        t_interval([r.test.get("success") for r in runs]),
+    )
+
+
 def homes_points(results: Sequence[RunResult]) -> list[HomesPoint]:
-    return [
-        HomesPoint(
-            cur,
-            n,
-            t_interval([r.test.get(PRIMARY.name) for r in runs]),
-            t_interval([training_homes_mean(r) for r in runs]),
-            t_interval([r.test.get("success") for r in runs]),
-        )
-        for (n, cur), runs in group(results).items()
-    ]
+    return [homes_point(n, cur, runs) for (n, cur), runs in group(results).items()]
 
 
 def _paired(mine: list[RunResult], ref: list[RunResult]) -> Paired | None:
@@ -85,13 +87,12 @@ def _paired(mine: list[RunResult], ref: list[RunResult]) -> Paired | None:
 
 def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
     """One row per (home count, curriculum) of the grid, finished or not."""
-    results = grid_results(spec, results)
-    by = group(results)
-    points = {(p.homes, p.curriculum): p for p in homes_points(results)}
+    by = group(grid_results(spec, results))
     rows = []
     for n in spec.homes:
         for cur in spec.curricula:
-            runs, point = by.get((n, cur), []), points.get((n, cur))
+            runs = by.get((n, cur), [])
+            point = homes_point(n, cur, runs)
             within = None if cur == BASELINE_CURRICULUM else _paired(runs, by.get((n, BASELINE_CURRICULUM), []))
             one = None if n == min(spec.homes) else _paired(runs, by.get((min(spec.homes), cur), []))
             rows.append(
@@ -99,9 +100,9 @@ def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]
                     str(n),
                     cur,
                     f"{len(runs)}/{len(spec.seeds)}",
-                    str(point.test) if point else "-",
-                    str(point.success) if point else "-",
-                    str(point.training) if point else "-",
+                    str(point.test),
+                    str(point.success),
+                    str(point.training),
                     "reference" if cur == BASELINE_CURRICULUM else (str(within) if within else "-"),
                     within.verdict("PointNav") if within else "-",
                     "reference" if n == min(spec.homes) else (str(one) if one else "-"),
