@@ -9,6 +9,7 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmark.run_config import RunConfig
+from benchmark.run_reuse import reuse_note
 from curricula import waypoints_at_test
 from leaderboard import EvalLimits, LeaderboardError, Manifest, Store, leaderboard, submit, submit_baselines
 from leaderboard.benchmarks import builtin_benchmarks, get_benchmark
@@ -89,7 +90,8 @@ def write_manifest(
         checkpoint=str(Path(checkpoint).relative_to(run_dir)),
         artifacts={"training_curve": "training_curve.png", "trajectories": "trajectories.png"},
         extra={"use_mu": bool(use_mu), "task": cfg.task, "scene": cfg.scene}
-        | ({"scenes": list(cfg.scenes)} if cfg.multi_home else {}),
+        | ({"scenes": list(cfg.scenes)} if cfg.multi_home else {})
+        | reuse_note(cfg),
         eval_waypoints=waypoints_at_test(cfg.curriculum),
         inputs=cfg.inputs,
         trained_on=list(cfg.scenes),

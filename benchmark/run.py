@@ -35,6 +35,7 @@ from benchmark.run_homes import prepare_homes
 from benchmark.run_inputs import RunInputs, load_inputs, prepare_inputs, training_cache
 from benchmark.run_plan import RunPlanner
 from benchmark.run_report import report
+from benchmark.run_reuse import adopt_training, resolve_trained_by
 from benchmark.run_train import train
 from benchmark.rundir import check_free, discard_unstarted, run_path
 from benchmark.scene_spec import check_homes_exist, parse_scenes, scenes_label
@@ -135,6 +136,11 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
             f"--resume {args.resume}: --lattice-spacing {spacing} contradicts the run's "
             f"{cfg.preset.lattice_spacing} (its config.json); drop --lattice-spacing"
         )
+    if getattr(args, "trained_by", None) and str(resolve_trained_by(args.trained_by, root)) != cfg.trained_by:
+        raise AstarNavError(
+            f"--resume {args.resume}: --trained-by {args.trained_by} contradicts the run's "
+            f"{cfg.trained_by!r} (its config.json); drop --trained-by"
+        )
     if getattr(args, "init", None) and str(resolve_init(args.init, root)) != cfg.init:
         raise AstarNavError(
             f"--resume {args.resume}: --init {args.init} contradicts the run's init "
@@ -190,6 +196,7 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
         inputs=opts["inputs"],
         scenes=scenes,
         benchmark=check_test_benchmark(getattr(args, "benchmark", None), opts["env_id"], root),
+        trained_by=str(resolve_trained_by(args.trained_by, root)) if getattr(args, "trained_by", None) else None,
     )
     check_cached_env(cfg.obs, cfg.env_id)
     if cfg.multi_home:
@@ -340,6 +347,7 @@ def _prepare(
             prepared, made["inputs"] = prepare_inputs(cfg, root, planner, options.rebuild)
         run_dir.mkdir(parents=True, exist_ok=True)
         prepared.save(run_dir / "config.json")
+        adopt_training(run_dir, prepared)  # --trained-by: the finished run's checkpoint, checked, before the cache
         if prepared.obs == "cached":  # built (or checked) once, before any rank trains on it; shared when mapped
             made["cache"] = training_cache(prepared, made["inputs"], options.rebuild_cache, mmap=w.distributed)
         return prepared

@@ -6,7 +6,8 @@ projects its wall time from a calibration on the machine at hand). A file withou
 version 1 and is migrated by ``migrate_v1``, which applies the defaults the version-1 code applied when it read
 one (runs made before the latent cache trained on rendered frames, before env ids on PointNav-v1, before
 ``--nproc`` with one process). Version 3 adds ``scenes`` (the homes a run trains in, ``scene`` the first;
-``migrate_v2``: the one ``scene``) and ``homes`` (a multi-home run's prepared files per home).
+``migrate_v2``: the one ``scene``) and ``homes`` (a multi-home run's prepared files per home). ``trained_by``
+(``--trained-by``) is optional: a file without it reused no other run's training.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ class RunConfig:
     minutes: float | None = None  # ``--minutes``: the wall time the budget was chosen to fit
     scenes: tuple[str, ...] = ()  # the homes trained in, ``scene`` first (empty: ``scene`` alone)
     benchmark: str = ""  # ``--benchmark``: the leaderboard benchmark the run is tested on ("": its home's own)
+    trained_by: str | None = None  # ``--trained-by``: the finished run folder whose training this run reuses
     config_version: int = CONFIG_VERSION
     vae: str | None = None
     scene_sha256: str | None = None

@@ -14,6 +14,7 @@ from benchmark.projection import Projection
 from benchmark.run_config import RunConfig
 from benchmark.run_evaluate import RunEvaluation
 from benchmark.run_inputs import RunInputs
+from benchmark.run_reuse import reuse_note
 from benchmark.run_train import TrainResult
 from curricula import waypoints_at_test
 
@@ -51,7 +52,8 @@ def report(
             "curriculum": trained.curriculum,
             "processes": processes,
             "device": device,
-        },
+        }
+        | reuse_note(cfg),
         "checkpoint": str(trained.checkpoint),
         "seconds": seconds | {"total": time.time() - clock_start},
         "projection": projection.to_dict() if projection is not None else None,

@@ -111,7 +111,7 @@ def test_the_main_job_resolves_to_the_values_the_dict_config_had(tmp_path):
     dropped = ("expected_sps", "expected_minutes")  # speeds of one machine: calibrated at start now
     old = {**OLD_MAIN_JOB, "preset": {k: v for k, v in OLD_MAIN_JOB["preset"].items() if k not in dropped}}
     added = {"config_version": 3, "inputs": "default", "minutes": None, "scenes": ["quantico-0"], "homes": None}
-    added |= {"benchmark": ""}  # tested where its home counts
+    added |= {"benchmark": "", "trained_by": None}  # tested where its home counts; its own training
     added |= {"vae": None, "scene_sha256": None, "train_episodes": None, "test_episodes": None}  # until prepared
     assert new == {**old, **added, "preset": {**old["preset"], "test_steps_per_episode": 72}}
     rl = rl_train_cfg(cfg, num_actions=3)

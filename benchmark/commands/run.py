@@ -79,6 +79,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--init", default=None, metavar="RUN|CKPT", help="start from this policy (pointnav_tl)")
     p.add_argument("--resume", default=None, metavar="RUN", help="continue an existing run folder")
     p.add_argument(
+        "--trained-by",
+        default=None,
+        metavar="RUN",
+        help="reuse this finished run's training (a run folder, or a run name here): same settings and files but "
+        "--name and --benchmark, checked; only the evaluation runs (e.g. its policy on another --benchmark)",
+    )
+    p.add_argument(
         "--obs",
         default=None,
         choices=OBS_MODES,

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 
+from astarnav_core.errors import AstarNavError
 from benchmark.presets import EXPERIMENT_PRESETS
 from benchmark.validate import positive_int
 
@@ -104,8 +106,28 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="keep the finished runs (results, leaderboard entries, VAEs) and the report in DIR, e.g. in git, "
         "and continue from it on another machine: what DIR holds is restored first (its settings too)",
     )
+    p.add_argument(
+        "--reuse",
+        action="append",
+        default=[],
+        metavar="DATA_ROOT",
+        help="another data root whose finished runs train what a cell trains (tested on another benchmark): the "
+        "cell reuses their training and only evaluates, and waits for one being trained (repeatable; the "
+        "study's own data root is always looked in)",
+    )
     p.add_argument("--report", action="store_true", help="only rewrite the table and figures from finished runs")
     p.set_defaults(func=handle)
+
+
+def reuse_root(text: str) -> Path:
+    """A ``--reuse`` data root: one that holds runs."""
+    from astarnav_core.paths import data_root
+    from benchmark.rundir import runs_dir
+
+    root = data_root(text)
+    if not runs_dir(root).is_dir():
+        raise AstarNavError(f"--reuse {text}: {root} is not a data root with runs (no {runs_dir(root)})")
+    return root
 
 
 def handle(args: argparse.Namespace) -> int:
@@ -145,7 +167,8 @@ def handle(args: argparse.Namespace) -> int:
     else:
         if args.jobs > (os.cpu_count() or 1):
             print(f"warning: --jobs {args.jobs} is more than this machine's {os.cpu_count()} cores")
-        files = run_study(spec, root, args.jobs, device=args.device, archive=archive)["files"]
+        reuse = [reuse_root(r) for r in args.reuse]
+        files = run_study(spec, root, args.jobs, device=args.device, archive=archive, reuse=reuse)["files"]
     print((files["table"]).read_text())
     for key in ("results", "curves", "paths", "homes", "html"):
         if key in files:

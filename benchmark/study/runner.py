@@ -2,7 +2,8 @@
 
 Runs go out as child processes (``--jobs`` at a time), each logging to ``studies/NAME/logs/RUN.log``. A finished
 run (its ``metrics.json`` written) is reused; a started one is continued with ``--resume``. Children die with
-the study (Linux parent-death signal), so a killed study leaves runs that the next call resumes.
+the study (Linux parent-death signal), so a killed study leaves runs that the next call resumes. A new run
+whose twin (``.twins``: the same training, tested on another benchmark) has finished reuses its training.
 """
 
 from __future__ import annotations
@@ -27,19 +28,23 @@ from benchmark.rundir import run_path, started
 from benchmark.scene_spec import scenes_option
 
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
+from .twins import find_twin
 
 POLL_S = 1.0
+TWIN_POLL_S = 60.0  # how often the cells waiting for their twins look again
 _PR_SET_PDEATHSIG = 1
 
 
 @dataclass
 class RunCell:
-    """A study cell and what its run folder holds: ``done``, ``resume`` or ``new`` (``init``: a run to start from)."""
+    """A study cell and what its run folder holds: ``done``, ``resume`` or ``new`` (``init``: a run to start
+    from)."""
 
     cell: Cell
     name: str
     status: str
     init: str | None = None
+    trained_by: Path | None = None  # a finished twin whose training the new run reuses (``.twins``)
 
     @property
     def label(self) -> str:
@@ -57,7 +62,21 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         if run_dir.is_dir():
             shutil.rmtree(run_dir)  # claimed by a run killed before it wrote its config: nothing to keep
         return RunCell(cell, name, "new", init)
-    want = {
+    want = cell_settings(spec, cell)
+    cfg = load_run_config(cfg_path)
+    have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}  # the names --resume checks
+    for key, value in want.items():
+        if have[key] != value:
+            raise StudyError(
+                f"run {name} exists with {key} {have[key]!r}, the study needs {value!r} "
+                f"({cfg_path}): move the run away, or give the study other settings"
+            )
+    return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
+
+
+def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
+    """The settings a cell's run must have, by option name, and its ``lattice_spacing``."""
+    return {
         "task": cell.task,
         "curriculum": cell.curriculum,
         "scene": cell.scene,
@@ -69,15 +88,6 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         "benchmark": spec.tested_on(cell),
         "lattice_spacing": spacing(spec),
     }
-    cfg = load_run_config(cfg_path)
-    have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}  # the names --resume checks
-    for key, value in want.items():
-        if have[key] != value:
-            raise StudyError(
-                f"run {name} exists with {key} {have[key]!r}, the study needs {value!r} "
-                f"({cfg_path}): move the run away, or give the study other settings"
-            )
-    return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
 
 
 def spacing(spec: StudySpec) -> float:
@@ -116,7 +126,21 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
     ]
     argv += ["--benchmark", spec.tested_on(c)] if spec.tested_on(c) else []
     argv += ["--lattice-spacing", f"{spec.lattice_spacing:g}"] if spec.lattice_spacing else []
+    argv += ["--trained-by", str(rc.trained_by)] if rc.trained_by else []
     return argv + (["--init", rc.init] if rc.init else [])
+
+
+def twin_plan(spec: StudySpec, rc: RunCell, roots: list[Path]) -> tuple[RunCell, bool]:
+    """A new cell as it is to start: with ``trained_by`` when a finished twin trained it (``.twins``); and
+    whether to wait, its twin being trained now."""
+    if rc.status != "new" or rc.init:
+        return rc, False
+    twin = find_twin(cell_settings(spec, rc.cell), rc.name, roots)
+    if twin is None:
+        return rc, False
+    if twin.finished:
+        return replace(rc, trained_by=twin.run_dir), False
+    return rc, twin.active()
 
 
 def least_busy_gpu(busy: list[int], gpus: int) -> int:
@@ -124,15 +148,10 @@ def least_busy_gpu(busy: list[int], gpus: int) -> int:
     return min(range(gpus), key=lambda g: (busy.count(g), g))
 
 
-def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
-    """Scenes, episodes, VAE, latent caches, the benchmark's file and the baselines of ``cell``'s homes, once,
-    before runs on them race to build them."""
-    from benchmark.record import record_baselines
-    from benchmark.run_homes import prepare_homes
-    from benchmark.run_inputs import prepare_inputs, training_cache
-
+def cell_config(spec: StudySpec, cell: Cell) -> RunConfig:
+    """The config ``benchmark run`` makes for a new cell (before preparation)."""
     preset = replace(get_preset(spec.preset), lattice_spacing=spacing(spec))
-    cfg = RunConfig(
+    return RunConfig(
         name=spec.run_name(cell),
         task=cell.task,
         curriculum=cell.curriculum,
@@ -145,12 +164,22 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
         scenes=cell.training,
         benchmark=spec.tested_on(cell),
     )
+
+
+def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
+    """Scenes, episodes, VAE, latent caches, the benchmark's file and the baselines of ``cell``'s homes, once,
+    before runs on them race to build them."""
+    from benchmark.record import record_baselines
+    from benchmark.run_homes import prepare_homes
+    from benchmark.run_inputs import prepare_inputs, training_cache
+
+    cfg = cell_config(spec, cell)
     cfg, inputs = prepare_homes(cfg, root) if cfg.multi_home else prepare_inputs(cfg, root)
     if cfg.obs == "cached":
         training_cache(cfg, inputs)
     bench = cell_benchmark(spec, cell, root)
     if bench is not None:
-        for line in record_baselines(bench, root, preset.test_episodes, preset.sensor):
+        for line in record_baselines(bench, root, cfg.preset.test_episodes, cfg.preset.sensor):
             tqdm.write(f"baseline {line}")
 
 
@@ -177,22 +206,31 @@ def execute_cells(
     progress: bool = True,
     device: str = "cpu",
     gpus: int = 0,
+    reuse: list[Path] | None = None,
 ) -> list[str]:
     """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success. Returns
     failure messages. On ``cuda`` each run sees one of the ``gpus`` GPUs (``CUDA_VISIBLE_DEVICES``), the least
-    busy one."""
+    busy one. A new cell whose twin (in ``root`` or a ``reuse`` data root) has finished reuses its training; one
+    whose twin is being trained waits for it, behind the other cells."""
     logs = study_dir(root, spec.name) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "TQDM_MININTERVAL": "30", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
     queue, running, failures, shown = list(cells), [], [], ""
+    roots, waiting, looked = [root, *(reuse or [])], [], time.time()
     gpu_of: dict[int, int] = {}  # child pid -> its GPU
     bar = tqdm(total=len(cells), desc=f"study {spec.name}", unit="run", disable=not progress)
     try:
-        while queue or running:
+        while queue or running or waiting:
+            if waiting and time.time() - looked >= TWIN_POLL_S:  # look again for the twins waited for
+                queue, waiting, looked = [*queue, *waiting], [], time.time()
             while queue and len(running) < jobs:
-                cell = queue.pop(0)
+                cell, wait = twin_plan(spec, queue.pop(0), roots)
+                if wait:
+                    waiting.append(cell)
+                    continue
+                reused = f" (the training of {cell.trained_by} reused)" if cell.trained_by else ""
                 log = open(logs / f"{cell.name}.log", "a", buffering=1)
-                log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}\n")
+                log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}{reused}\n")
                 child_env = env
                 if device == "cuda":
                     gpu = least_busy_gpu([gpu_of[p.pid] for _, p, *_ in running], gpus)
@@ -208,6 +246,7 @@ def execute_cells(
                     gpu_of[proc.pid] = gpu
                 running.append((cell, proc, log, time.time()))
             label = "running " + ", ".join(c.label for c, *_ in running)
+            label += f"; waiting for the twins of {', '.join(c.label for c in waiting)}" if waiting else ""
             if label != shown:  # redraw only when the set of running cells changes (the bar goes to a log)
                 bar.set_postfix_str(label)
                 shown = label

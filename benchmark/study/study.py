@@ -63,10 +63,12 @@ def run_study(
     progress: bool = True,
     device: str = "cpu",
     archive: Path | None = None,
+    reuse: list[Path] | None = None,
 ) -> dict[str, Any]:
     """Run every unfinished cell (training on ``device``: cpu, or cuda with each run on the least busy GPU), then
     write the study's files; returns paths and counts. ``archive`` (``--archive``): restore what it holds first,
-    and keep every finished run and the report in it (``benchmark.study.archive``).
+    and keep every finished run and the report in it (``benchmark.study.archive``). ``reuse`` (``--reuse``):
+    data roots whose finished runs of a cell's training (tested elsewhere) the cell reuses (``.twins``).
 
     Every grid cell is checked before anything starts (a run folder of other settings is refused); finished runs
     are reused, started ones resumed. ``--transfer`` cells run after the grid (TL-SWP starts from its best SWP-10
@@ -90,7 +92,7 @@ def run_study(
     t0 = time.time()
     all_cells = [*spec.cells(), *spec.transfer_cells()]
     keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
-    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep)
+    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep, reuse)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
         results = collect(spec, root)
@@ -99,7 +101,7 @@ def run_study(
             classify(spec, root, c, init=best[c.init_from].run if c.init_from and best[c.init_from] else None)
             for c in spec.transfer_cells()
         ]
-        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus, keep)
+        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus, keep, reuse)
         ran += [c for c in phase if c.status != "done"]
     out = write_all(spec, root)
     keep()
@@ -120,6 +122,7 @@ def _run_phase(
     device: str,
     gpus: int,
     keep: Callable[[], None],
+    reuse: list[Path] | None = None,
 ) -> list[str]:
     """Prepare the shared inputs of the unfinished cells' scenes, then run them, calling ``keep`` (the
     archive's update) after each finished run; returns failure messages."""
@@ -140,5 +143,7 @@ def _run_phase(
     for homes in dict.fromkeys(c.cell.training for c in todo):  # one set of homes at a time, prepared first
         group = [c for c in todo if c.cell.training == homes]
         prepare_shared(spec, root, group[0].cell)
-        failures += execute_cells(spec, group, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus)
+        failures += execute_cells(
+            spec, group, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus, reuse=reuse
+        )
     return failures

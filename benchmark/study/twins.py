@@ -1,0 +1,68 @@
+"""A study cell's twin: a run elsewhere that trains what the cell trains, tested on another benchmark.
+
+Two studies that share cells (the same home, curriculum, seed and settings, tested on different benchmarks)
+train each shared policy once. A new cell whose twin has finished becomes ``benchmark run --trained-by TWIN``
+(only the evaluation runs, checked by ``benchmark.run_reuse``). A cell whose twin is being trained, its
+checkpoints or log written in the last ``ACTIVE_S``, waits for it while the study runs its other cells. A twin
+left unfinished longer than that is not waited for: the cell trains.
+
+Twins are looked for in the study's own data root and in each ``--reuse`` data root.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from astarnav_core.errors import AstarNavError
+from benchmark.run_config import RunConfig, load_run_config
+from benchmark.rundir import runs_dir
+
+ACTIVE_S = 1800.0  # a twin written to within this many seconds is being trained
+UNCOMPARED = ("name", "benchmark")  # a twin differs from its cell in these alone
+
+
+@dataclass(frozen=True)
+class Twin:
+    """A run folder training the same policy as a cell; ``finished``: it wrote metrics.json."""
+
+    run_dir: Path
+    finished: bool
+
+    def active(self, now: float | None = None) -> bool:
+        """Whether the unfinished twin was written to in the last ``ACTIVE_S`` (its study is training it)."""
+        files = [self.run_dir / "train.log", *(self.run_dir / "checkpoints").glob("*.pt")]
+        newest = max((f.stat().st_mtime for f in files if f.exists()), default=0.0)
+        return not self.finished and (now or time.time()) - newest < ACTIVE_S
+
+
+def _training(settings: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in settings.items() if k not in UNCOMPARED}
+
+
+def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
+    """Every readable run config under ``root`` (a run folder that cannot be read is no one's twin)."""
+    out = []
+    for cfg_path in sorted(runs_dir(root).glob("*/config.json")):
+        try:
+            out.append((cfg_path.parent, load_run_config(cfg_path)))
+        except AstarNavError:
+            continue
+    return out
+
+
+def find_twin(want: dict[str, Any], name: str, roots: list[Path]) -> Twin | None:
+    """The run (other than ``name`` in the first root) whose settings equal ``want`` but for its name and
+    benchmark, finished ones first; ``want`` holds a cell's settings by option name and ``lattice_spacing``."""
+    training = _training(want)
+    found: list[Twin] = []
+    for i, root in enumerate(roots):
+        for run_dir, cfg in _configs(root):
+            if i == 0 and run_dir.name == name or cfg.init:
+                continue  # the cell itself; a fine-tune's twin would need its start checked too
+            have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}
+            if _training({k: have.get(k) for k in want}) == training:
+                found.append(Twin(run_dir, (run_dir / "metrics.json").is_file()))
+    return max(found, key=lambda t: t.finished, default=None)

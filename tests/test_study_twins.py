@@ -1,0 +1,93 @@
+"""Study cells whose training another run already did (``benchmark.study.twins``): a finished run of the same
+settings tested on another benchmark makes the cell ``benchmark run --trained-by`` it; one being trained is
+waited for behind the other cells; one left unfinished, or of other settings, is not a twin.
+
+The run-level reuse (the checkpoint copied and checked, only the evaluation run) is
+``tests/test_run_benchmark.py``'s."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from dataclasses import replace
+
+from benchmark.presets import get_preset
+from benchmark.study import runner
+from benchmark.study.runner import RunCell, cell_config, execute_cells, run_argv, twin_plan
+from benchmark.study.spec import StudySpec
+from benchmark.study.twins import ACTIVE_S
+
+SPEC = StudySpec("twins", ("pointnav", "swp10"), (0,), "smoke", get_preset("smoke").budget, scene="quantico-1")
+POINTNAV, SWP10 = SPEC.cells()
+
+
+def new(cell) -> RunCell:
+    return RunCell(cell, SPEC.run_name(cell), "new")
+
+
+def write_run(root, cell, name: str, finished: bool, **changes) -> os.PathLike:
+    """A run folder of ``cell``'s training named ``name`` (tested on another benchmark unless ``changes`` say)."""
+    run_dir = root / "runs" / name
+    (run_dir / "checkpoints").mkdir(parents=True)
+    cell_config(SPEC, cell).with_changes(name=name, benchmark="pointnav-unseen-v1", **changes).save(
+        run_dir / "config.json"
+    )
+    (run_dir / "train.log").write_text("training\n")
+    if finished:
+        (run_dir / "metrics.json").write_text("{}")
+    return run_dir
+
+
+def test_a_finished_run_of_the_same_training_tested_elsewhere_is_reused(tmp_path):
+    root, other = tmp_path / "study", tmp_path / "other"
+    twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=True)
+    rc, wait = twin_plan(SPEC, new(POINTNAV), [root, other])
+    assert rc.trained_by == twin and not wait
+    argv = run_argv(SPEC, rc, root)
+    assert argv[argv.index("--trained-by") + 1] == str(twin) and "--resume" not in argv
+    assert twin_plan(SPEC, new(SWP10), [root, other]) == (new(SWP10), False)  # another curriculum: no twin
+
+
+def test_runs_of_other_settings_are_no_twins(tmp_path):
+    root = tmp_path / "study"
+    write_run(root, POINTNAV, "other-seed", finished=True, seed=7)
+    write_run(root, POINTNAV, "other-budget", finished=True, budget=SPEC.budget + 1)
+    preset = cell_config(SPEC, POINTNAV).preset
+    write_run(root, POINTNAV, "other-lattice", finished=True, preset=replace(preset, lattice_spacing=2.0))
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
+
+
+def test_a_twin_being_trained_is_waited_for_and_a_stale_one_is_not(tmp_path):
+    root = tmp_path / "study"
+    twin = write_run(root, POINTNAV, "pointnav-elsewhere", finished=False)
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), True)
+    old = time.time() - ACTIVE_S - 60
+    os.utime(twin / "train.log", (old, old))
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)  # its study stopped: train it here
+    started = RunCell(POINTNAV, SPEC.run_name(POINTNAV), "resume")
+    assert twin_plan(SPEC, started, [root]) == (started, False)  # a started cell continues its own training
+
+
+def test_a_waiting_cell_runs_after_the_others_once_its_twin_finishes(tmp_path, monkeypatch):
+    root, other = tmp_path / "study", tmp_path / "other"
+    twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=False)
+    started = tmp_path / "started.txt"
+    record = "import sys; open(sys.argv[1], 'a').write(sys.argv[2] + ' ' + sys.argv[3] + '\\n')"
+    monkeypatch.setattr(
+        runner,
+        "run_argv",
+        lambda spec, rc, root, device: [sys.executable, "-c", record, str(started), rc.name, str(rc.trained_by)],
+    )
+    monkeypatch.setattr(runner, "TWIN_POLL_S", 0.3)
+    monkeypatch.setattr(runner, "POLL_S", 0.05)
+    finish = threading.Timer(1.5, lambda: (twin / "metrics.json").write_text("{}"))
+    finish.start()
+    try:
+        failures = execute_cells(SPEC, [new(POINTNAV), new(SWP10)], root, jobs=1, progress=False, reuse=[other])
+    finally:
+        finish.cancel()
+    assert failures == []
+    lines = started.read_text().splitlines()
+    assert lines == [f"{SPEC.run_name(SWP10)} None", f"{SPEC.run_name(POINTNAV)} {twin}"]
