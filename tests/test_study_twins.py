@@ -7,6 +7,7 @@ The run-level reuse (the checkpoint copied and checked, only the evaluation run)
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import threading
@@ -15,6 +16,7 @@ from dataclasses import replace
 
 from benchmark.presets import get_preset
 from benchmark.study import runner
+from benchmark.study.archive import save_run
 from benchmark.study.runner import RunCell, cell_config, execute_cells, run_argv, twin_plan
 from benchmark.study.spec import StudySpec
 from benchmark.study.twins import ACTIVE_S
@@ -31,7 +33,7 @@ def write_run(root, cell, name: str, finished: bool, **changes) -> os.PathLike:
     """A run folder of ``cell``'s training named ``name`` (tested on another benchmark unless ``changes`` say)."""
     run_dir = root / "runs" / name
     (run_dir / "checkpoints").mkdir(parents=True)
-    cell_config(SPEC, cell).with_changes(name=name, benchmark="pointnav-unseen-v1", **changes).save(
+    cell_config(SPEC, cell).with_changes(**({"name": name, "benchmark": "pointnav-unseen-v1"} | changes)).save(
         run_dir / "config.json"
     )
     (run_dir / "train.log").write_text("training\n")
@@ -91,3 +93,14 @@ def test_a_waiting_cell_runs_after_the_others_once_its_twin_finishes(tmp_path, m
     assert failures == []
     lines = started.read_text().splitlines()
     assert lines == [f"{SPEC.run_name(SWP10)} None", f"{SPEC.run_name(POINTNAV)} {twin}"]
+
+
+def test_the_archive_names_a_reused_run_of_another_data_root_without_its_path(tmp_path):
+    root, other = tmp_path / "study", tmp_path / "other"
+    twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=True)
+    name = SPEC.run_name(POINTNAV)
+    run_dir = write_run(root, POINTNAV, name, finished=True, benchmark="", trained_by=str(twin))
+    (run_dir / "manifest.json").write_text(json.dumps({"checkpoint": "checkpoints/model_1.pt"}))
+    kept = save_run(tmp_path / "archive", SPEC, root, POINTNAV)
+    assert json.loads((kept / "config.json").read_text())["trained_by"] == "pointnav-elsewhere"
+    assert str(tmp_path) not in (kept / "config.json").read_text()

@@ -12,7 +12,8 @@ stopped, and the study's report as it stands:
     DIR/runs/<run>/board.json.gz        its leaderboard entry: the evaluator's per-episode results and paths
     DIR/runs/<run>/checkpoints/...      only for a row a transfer run starts from (TL-SWP's SWP-10)
 
-Paths under the data root are written as ``${DATA_ROOT}/...``, so the archive names no machine. On a new data
+Paths under the data root are written as ``${DATA_ROOT}/...``, and a run whose training another data root's run
+did (``trained_by``) names that run alone, so the archive names no machine. On a new data
 root the same command restores first: the VAEs into the rebuilt scenes, the runs' folders and their leaderboard
 entries (as the evaluator recorded them; nothing is evaluated again), then runs only what is left. A VAE or run
 that differs from one the data root already holds is refused, never replaced.
@@ -145,7 +146,10 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
     dest = archive / "runs" / name
     with atomic_dir(dest, "run", overwrite=True) as tmp:
         for fname in RUN_JSON:
-            write_json(tmp / fname, portable(json.loads((run_dir / fname).read_text()), root))
+            data = portable(json.loads((run_dir / fname).read_text()), root)
+            if fname == "config.json" and not str(data.get("trained_by") or ROOT_TOKEN).startswith(ROOT_TOKEN):
+                data["trained_by"] = Path(data["trained_by"]).name  # another data root's run: named, not located
+            write_json(tmp / fname, data)
         for fname in RUN_FILES:
             if (run_dir / fname).is_file():
                 shutil.copy2(run_dir / fname, tmp / fname)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,10 +40,11 @@ def plot_curves(results: Sequence[RunResult], path: Path, title: str = "") -> Pa
             if not curves:
                 continue
             stack = np.vstack(curves)
-            with np.errstate(all="ignore"):
-                mean = np.nanmean(stack, axis=0)
+            with warnings.catch_warnings():  # past the shortest run a column may be all NaN: drawn as a gap
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, low, high = (f(stack, axis=0) for f in (np.nanmean, np.nanmin, np.nanmax))
             ax.plot(grid, mean, color=color, label=f"{cur} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
-            ax.fill_between(grid, np.nanmin(stack, axis=0), np.nanmax(stack, axis=0), color=color, alpha=0.18, lw=0)
+            ax.fill_between(grid, low, high, color=color, alpha=0.18, lw=0)
             h = runs[0].history
             stage = np.asarray(h["stage"])
             for i in np.nonzero(np.diff(stage))[0]:
