@@ -24,6 +24,7 @@ class Work:
     vae_iterations: int
     cache_poses: int  # latent-cache poses to build (0: built, or not needed)
     eval_steps: int  # env steps of the evaluations (the run's, and any baselines beside it)
+    trained_steps: int = 0  # env steps its checkpoints already hold (a resumed run, or the run it reuses)
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,9 @@ def project(
     """The projection of ``budget`` training steps on ``obs``."""
     fixed = fixed_seconds(cal, preset, obs, work)
     seconds = {"VAE": fixed["VAE"], "latent cache": fixed["latent cache"]}
-    seconds |= {"training": train_seconds(cal, preset, obs, budget), "evaluation": fixed["evaluation"]}
+    left = budget - work.trained_steps  # a resumed run trains what its checkpoints do not hold
+    training = train_seconds(cal, preset, obs, left) if left > 0 else 0.0
+    seconds |= {"training": training, "evaluation": fixed["evaluation"]}
     return Projection(obs, budget, seconds, elapsed_s)
 
 

@@ -16,6 +16,7 @@ from tqdm import tqdm
 from agents.perception import dataset_dir, make_config
 from agents.perception.latent_cache import cache_dir
 from agents.perception.lattice import Lattice, LatticeSpec
+from agents.policy import latest_checkpoint
 from benchmark.calibrate import Calibration, calibrate
 from benchmark.presets import ExperimentPreset
 from benchmark.projection import Projection, Work, choose, project, scaled_preset, views_for
@@ -23,6 +24,7 @@ from benchmark.record import benchmark_for
 from benchmark.run_config import RunConfig
 from benchmark.run_inputs import run_curriculum
 from benchmark.run_vae import run_vae_path, shared_vae_path, source_vae
+from benchmark.rundir import run_path
 from benchmark.schedule import plan_schedule
 from scene_import import SceneBundle
 from tasks import load_episodes
@@ -77,7 +79,20 @@ def work_for(
         vae_iterations=vae.iterations if vae_missing else 0,
         cache_poses=poses,
         eval_steps=evaluations * episodes * preset.test_steps_per_episode,
+        trained_steps=trained_steps(cfg, root),
     )
+
+
+def trained_steps(cfg: RunConfig, root: Path) -> int:
+    """The env steps the run's latest checkpoint holds (those of the run it reuses, ``--trained-by``): its
+    iterations at the batch of the run's observations, at most the budget."""
+    folder = Path(cfg.trained_by) if cfg.trained_by else run_path(root, cfg.name)
+    last = latest_checkpoint(folder / "checkpoints")
+    if last is None:
+        return 0
+    batch = cfg.preset.num_envs if cfg.obs == "cached" else cfg.preset.rendered_envs
+    iterations = int(last.stem.removeprefix("model_")) + 1  # rsl-rl saves model_<it> once iteration it is done
+    return min(cfg.budget, iterations * batch * cfg.preset.num_steps_per_env * cfg.nproc)
 
 
 def calibration_line(cal: Calibration) -> str:

@@ -1,6 +1,6 @@
 """Projections from the machine at hand: a real calibration chooses the cache or rendering by cost, ``--minutes``
 buys a budget that fits, and a real smoke run's projection lands within 25 % of its measured wall time; a run
-resumed after its training finished reports the iterations a fresh one does."""
+resumed after its training finished reports the iterations a fresh one does, and projects no training."""
 
 from __future__ import annotations
 
@@ -94,3 +94,5 @@ def test_a_run_resumed_after_training_reports_the_iterations_of_a_fresh_one(smok
     resumed = json.loads((root / "runs" / "p1" / "metrics.json").read_text())
     assert resumed["train"]["iterations"] == fresh["train"]["iterations"]
     assert resumed["train"]["steps"] == fresh["train"]["steps"]
+    assert fresh["projection"]["seconds"]["training"] > 0
+    assert resumed["projection"]["seconds"]["training"] == 0  # its checkpoint holds the whole budget
