@@ -152,6 +152,12 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
         finished(cells[2], [0.5, 0.7] * 20, 0.0),
     )
     tl1.history, tl4.history, scratch.history = history(0.6), history(0.9), history(0.6)
+    scratch.final_stage = 1  # a scratch run that never reached its curriculum's final stage has no final SPL
+    assert {r[0]: r[6] for r in transfer_rows(spec, [tl1, tl4, scratch])} == dict.fromkeys(
+        (c.label for c in cells), "-"
+    )
+    for run in (tl1, tl4, scratch):
+        run.final_stage = 0
     rows = {r[0]: r for r in transfer_rows(spec, [tl1, tl4, scratch])}
     assert rows["scratch-swp10"][4] == "reference" and rows["scratch-swp10"][6] != "not reached"
     assert rows["tl-swp10 x4"][5] == "beats scratch" and rows["tl-swp10 x1"][5] == "below scratch"

@@ -156,9 +156,9 @@ TRANSFER_HEAD = (
 def final_level(run: RunResult, window: int = EFFICIENCY_WINDOW) -> float | None:
     """A run's training SPL at its end: the mean over its last ``window`` final-goal episodes."""
     h = run.history
-    if not h or not h.get("spl"):
+    if not h or not h.get("spl") or run.final_stage is None:
         return None
-    final = np.asarray(h["stage"]) == max(h["stage"])
+    final = np.asarray(h["stage"]) == run.final_stage
     spl = np.asarray(h["spl"], dtype=np.float64)[final]
     return float(spl[-window:].mean()) if len(spl) >= window else None
 
@@ -166,9 +166,9 @@ def final_level(run: RunResult, window: int = EFFICIENCY_WINDOW) -> float | None
 def episodes_to_level(run: RunResult, level: float | None) -> int | None:
     """Training episodes until ``run``'s running SPL on final-goal episodes first reaches ``level``."""
     h = run.history
-    if level is None or not h or not h.get("spl"):
+    if level is None or not h or not h.get("spl") or run.final_stage is None:
         return None
-    return episodes_to_success(h["episode"], h["spl"], h["stage"], max(h["stage"]), threshold=level)
+    return episodes_to_success(h["episode"], h["spl"], h["stage"], run.final_stage, threshold=level)
 
 
 def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:

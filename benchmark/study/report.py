@@ -65,6 +65,7 @@ class RunResult:
     metrics: dict[str, Any]
     history: dict[str, list[float]] = field(default_factory=dict)
     episodes_to: int | None = None
+    final_stage: int | None = None  # the curriculum's last stage (final goal alone), when the history is read
 
     @property
     def curriculum(self) -> str:
@@ -115,9 +116,9 @@ def collect(spec: StudySpec, root: Path) -> list[RunResult]:
             if cell.scene not in navmaps:
                 navmaps[cell.scene] = SceneBundle.load(cell.scene, root).navmap
             res.history = read_history(run_dir / "history.csv")
-            final = make_curriculum(cell.curriculum, navmaps[cell.scene]).final_stage()
+            res.final_stage = make_curriculum(cell.curriculum, navmaps[cell.scene]).final_stage()
             res.episodes_to = episodes_to_success(
-                res.history["episode"], res.history["success"], res.history["stage"], final
+                res.history["episode"], res.history["success"], res.history["stage"], res.final_stage
             )
         out.append(res)
     return out
