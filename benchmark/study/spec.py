@@ -77,6 +77,7 @@ class Cell:
     seed: int
     init_from: str | None = None  # a grid row: this run fine-tunes that row's best run (by test SPL)
     scenes: tuple[str, ...] = ()  # the homes it trains in, ``scene`` first (empty: ``scene`` alone)
+    transfer: bool = False  # a ``--transfer`` run, after the grid, tested in its own home
 
     @property
     def training(self) -> tuple[str, ...]:
@@ -146,29 +147,21 @@ class StudySpec:
         seed = self.seeds[0]
         if self.homes:
             there = home_set(self.scene, max(self.homes) + 1)[-1]
-            sources = dict.fromkeys((min(self.homes), max(self.homes)))
             label, tl = f"{TRANSFER_CURRICULUM} x", f"tl-{TRANSFER_CURRICULUM} x"
-            fine_tunes = [
-                Cell(f"{tl}{n}", "pointnav_tl", TRANSFER_CURRICULUM, there, seed, init_from=f"{label}{n}")
-                for n in sources
-            ]
-            return [*fine_tunes, Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed)]
-        there = transfer_scene(self.task, self.scene)
-        return [
-            Cell(
-                f"tl-{TRANSFER_CURRICULUM}",
-                "pointnav_tl",
-                TRANSFER_CURRICULUM,
-                there,
-                seed,
-                init_from=TRANSFER_CURRICULUM,
-            ),
-            Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed),
+            sources = {f"{tl}{n}": f"{label}{n}" for n in dict.fromkeys((min(self.homes), max(self.homes)))}
+        else:
+            there = transfer_scene(self.task, self.scene)
+            sources = {f"tl-{TRANSFER_CURRICULUM}": TRANSFER_CURRICULUM}
+        fine_tunes = [
+            Cell(row, "pointnav_tl", TRANSFER_CURRICULUM, there, seed, init_from=src, transfer=True)
+            for row, src in sources.items()
         ]
+        scratch = Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed, transfer=True)
+        return [*fine_tunes, scratch]
 
     def tested_on(self, cell: Cell) -> str:
         """``--benchmark`` for a grid cell ("" for a transfer cell, tested in its own home, and without one)."""
-        return self.benchmark if self.benchmark and cell not in self.transfer_cells() else ""
+        return "" if cell.transfer else self.benchmark
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
