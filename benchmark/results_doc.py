@@ -64,7 +64,7 @@ def machine_of(record: dict[str, Any], here: Machine) -> str:
 
 
 def run_name_of(init: str | None) -> str:
-    """``--init``'s run name from the path config.json holds (never the path itself)."""
+    """``--init``'s (or ``--trained-by``'s) run name from the path config.json holds (never the path itself)."""
     parts = Path(str(init)).parts
     return parts[parts.index("runs") + 1] if "runs" in parts[:-1] else Path(str(init)).stem
 
@@ -98,6 +98,8 @@ def run_command(cfg: dict[str, Any]) -> str:
         words.append(f"--inputs {cfg['inputs']}")
     if cfg.get("benchmark"):
         words.append(f"--benchmark {cfg['benchmark']}")
+    if cfg.get("trained_by"):
+        words.append(f"--trained-by {run_name_of(cfg['trained_by'])}")
     spacing = preset.get("lattice_spacing")
     if spacing is not None and preset.get("name") in EXPERIMENT_PRESETS:
         if float(spacing) != EXPERIMENT_PRESETS[preset["name"]].lattice_spacing:

@@ -167,6 +167,8 @@ def test_the_run_command_is_rebuilt_from_config_json():
         "--benchmark pointnav-unseen-v1 --lattice-spacing 0.2"
     )
     assert run_command({**homes, "scenes": ["quantico-0", "pleasant-1"]}).count("--scenes quantico-0,pleasant-1") == 1
+    for source in ("/elsewhere/runs/v2-run", "v2-run"):  # a path in a data root's config, a name in an archive's
+        assert run_command({**homes, "trained_by": source}).endswith("--trained-by v2-run --lattice-spacing 0.2")
 
 
 def test_the_study_command_carries_every_setting_of_its_study_json():
