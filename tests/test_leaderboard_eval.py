@@ -7,6 +7,7 @@ test-only agent kinds defined here (importable in the spawned child by this modu
 from __future__ import annotations
 
 import gzip
+import importlib
 import json
 import math
 import multiprocessing as mp
@@ -212,7 +213,7 @@ def test_agent_past_its_time_limit_is_killed(root):
 def test_an_evaluation_past_its_total_cpu_time_is_ended(root, monkeypatch):
     # a wide wall-clock backstop (600 s), so that a child starved of CPU on a loaded machine still meets its
     # CPU-time limit first (at 4x, a machine running three studies beside the suite ended it on wall time)
-    monkeypatch.setattr("leaderboard.evaluate.WALL_FACTOR", 20.0)
+    monkeypatch.setattr(importlib.import_module("leaderboard.evaluate"), "WALL_FACTOR", 20.0)
     limits = EvalLimits(episode_s=300, total_s=30, startup_s=300, progress=False)
     out = submit(baseline(root, "test-spinning"), "spinner", BENCH.name, root, limits=limits)
     # the whole evaluation's limit counts the evaluator's CPU time (start-up included), so a loaded machine does
