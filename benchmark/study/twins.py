@@ -18,10 +18,10 @@ from typing import Any
 
 from astarnav_core.errors import AstarNavError
 from benchmark.run_config import RunConfig, load_run_config
+from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
 from benchmark.rundir import runs_dir
 
 ACTIVE_S = 1800.0  # a twin written to within this many seconds is being trained
-UNCOMPARED = ("name", "benchmark")  # a twin differs from its cell in these alone
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class Twin:
 
 
 def _training(settings: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in settings.items() if k not in UNCOMPARED}
+    return {k: v for k, v in settings.items() if k not in UNCHECKED}
 
 
 def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
