@@ -37,7 +37,7 @@ from benchmark.run_plan import RunPlanner
 from benchmark.run_report import report
 from benchmark.run_reuse import adopt_training, resolve_trained_by
 from benchmark.run_train import train
-from benchmark.rundir import check_free, discard_unstarted, run_path
+from benchmark.rundir import check_free, discard_unstarted, heartbeat, run_path
 from benchmark.scene_spec import check_homes_exist, parse_scenes, scenes_label
 from curricula import curriculum_names, curriculum_spec
 from curricula.errors import CurriculumError
@@ -318,13 +318,14 @@ def execute(args: Any) -> dict[str, Any]:
 
     if not w.distributed:
         run_dir, cfg = claim()
-        with discard_unstarted(run_dir):
+        with discard_unstarted(run_dir), heartbeat(run_dir):
             return _run(run_dir, cfg, root, options, w)
     distributed.init(options.device)
     try:
         run_dir, cfg = distributed.share_from_main(claim, "set up the run")
         with discard_unstarted(run_dir) if w.main else contextlib.nullcontext():
-            return _run(run_dir, cfg, root, options, w)
+            with heartbeat(run_dir) if w.main else contextlib.nullcontext():
+                return _run(run_dir, cfg, root, options, w)
     finally:
         distributed.shutdown()
 

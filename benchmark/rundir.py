@@ -1,16 +1,23 @@
 """A run folder's lifecycle: claimed only when free, discarded when the job fails before training starts,
-and a training log that is written line by line (readable after a crash or ``kill -9``)."""
+a training log that is written line by line (readable after a crash or ``kill -9``), and a heartbeat that says
+a process is working on the run (training or evaluating) to a study that would reuse its training."""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
 
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
+
+HEARTBEAT = "heartbeat"  # touched every HEARTBEAT_S while a process works on the run; mtime 0 once it stops
+HEARTBEAT_S = 60.0
 
 
 def check_free(run_dir: Path, name: str) -> None:
@@ -57,3 +64,42 @@ def runs_dir(root: Path) -> Path:
 def run_path(root: Path, name: str) -> Path:
     """``<root>/runs/<name>``: the one place a run folder's path is built, after the one name check."""
     return runs_dir(root) / check_name(name, "run name")
+
+
+def alive(run_dir: Path, now: float | None = None) -> bool | None:
+    """Whether a process is working on ``run_dir`` by its heartbeat (beaten within ``3 * HEARTBEAT_S``);
+    None when the run has no heartbeat file (made by a version that did not write one)."""
+    try:
+        beat = (run_dir / HEARTBEAT).stat().st_mtime
+    except FileNotFoundError:
+        return None
+    return (time.time() if now is None else now) - beat < 3 * HEARTBEAT_S
+
+
+@contextlib.contextmanager
+def heartbeat(run_dir: Path, every_s: float = HEARTBEAT_S) -> Iterator[None]:
+    """Touch ``run_dir/heartbeat`` every ``every_s`` (once the folder exists) until the block ends, then set its
+    mtime to 0, so a run that stopped reads as stopped at once; one killed reads so within ``3 * HEARTBEAT_S``."""
+    path = run_dir / HEARTBEAT
+    stop = threading.Event()
+
+    def beat() -> None:
+        with contextlib.suppress(OSError):  # the folder is made by preparation, or removed when it fails
+            path.touch()
+
+    def loop() -> None:
+        while True:
+            if run_dir.is_dir():
+                beat()
+            if stop.wait(every_s):
+                return
+
+    thread = threading.Thread(target=loop, name="run-heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+        with contextlib.suppress(OSError):
+            os.utime(path, (0, 0))

@@ -15,6 +15,7 @@ import time
 from dataclasses import replace
 
 from benchmark.presets import get_preset
+from benchmark.rundir import HEARTBEAT, HEARTBEAT_S, alive, heartbeat
 from benchmark.study import runner
 from benchmark.study.archive import save_run
 from benchmark.study.runner import RunCell, cell_config, execute_cells, run_argv, twin_plan
@@ -70,6 +71,42 @@ def test_a_twin_being_trained_is_waited_for_and_a_stale_one_is_not(tmp_path):
     assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)  # its study stopped: train it here
     started = RunCell(POINTNAV, SPEC.run_name(POINTNAV), "resume")
     assert twin_plan(SPEC, started, [root]) == (started, False)  # a started cell continues its own training
+
+
+def test_a_twin_with_a_heartbeat_is_waited_for_while_it_beats_however_old_its_log(tmp_path):
+    """An evaluation on another benchmark writes no checkpoint or log for longer than ``ACTIVE_S``; its
+    heartbeat keeps it a twin being trained, and a heartbeat stopped (mtime 0) or left by a killed process
+    (older than 3 beats) does not."""
+    root = tmp_path / "study"
+    twin = write_run(root, POINTNAV, "pointnav-elsewhere", finished=False)
+    old = time.time() - ACTIVE_S - 60
+    os.utime(twin / "train.log", (old, old))
+    with heartbeat(twin, every_s=0.05):
+        time.sleep(0.1)
+        assert (twin / HEARTBEAT).stat().st_mtime > old + ACTIVE_S
+        assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), True)
+    assert (twin / HEARTBEAT).stat().st_mtime == 0  # stopped: stale at once
+    os.utime(twin / "train.log")  # even with a fresh log, the stopped heartbeat rules
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
+    killed = time.time() - 3 * HEARTBEAT_S - 1
+    os.utime(twin / HEARTBEAT, (killed, killed))
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
+    os.utime(twin / HEARTBEAT)
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), True)
+
+
+def test_a_heartbeat_waits_for_its_folder_and_survives_its_removal(tmp_path):
+    run_dir = tmp_path / "runs" / "late"
+    with heartbeat(run_dir, every_s=0.05):
+        time.sleep(0.08)
+        assert not run_dir.exists()  # it never makes the folder
+        run_dir.mkdir(parents=True)
+        time.sleep(0.15)
+        assert alive(run_dir)
+        (run_dir / HEARTBEAT).unlink()
+        run_dir.rmdir()  # a failed preparation removes the folder under it
+        time.sleep(0.1)
+    assert not run_dir.exists() and alive(run_dir) is None
 
 
 def test_a_waiting_cell_runs_after_the_others_once_its_twin_finishes(tmp_path, monkeypatch):

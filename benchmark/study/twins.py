@@ -3,8 +3,9 @@
 Two studies that share cells (the same home, curriculum, seed and settings, tested on different benchmarks)
 train each shared policy once. A new cell whose twin has finished becomes ``benchmark run --trained-by TWIN``
 (only the evaluation runs, checked by ``benchmark.run_reuse``). A cell whose twin is being trained, its
-checkpoints or log written in the last ``ACTIVE_S``, waits for it while the study runs its other cells. A twin
-left unfinished longer than that is not waited for: the cell trains.
+heartbeat beaten (``benchmark.rundir.heartbeat``: training or evaluating), waits for it while the study runs its
+other cells. A twin whose process stopped is not waited for: the cell trains. A twin made by a version without
+the heartbeat counts as being trained while its checkpoints or log were written in the last ``ACTIVE_S``.
 
 Twins are looked for in the study's own data root and in each ``--reuse`` data root.
 """
@@ -19,9 +20,9 @@ from typing import Any
 from astarnav_core.errors import AstarNavError
 from benchmark.run_config import RunConfig, load_run_config
 from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
-from benchmark.rundir import runs_dir
+from benchmark.rundir import alive, runs_dir
 
-ACTIVE_S = 1800.0  # a twin written to within this many seconds is being trained
+ACTIVE_S = 1800.0  # a twin without a heartbeat, written to within this many seconds, is being trained
 
 
 @dataclass(frozen=True)
@@ -32,10 +33,17 @@ class Twin:
     finished: bool
 
     def active(self, now: float | None = None) -> bool:
-        """Whether the unfinished twin was written to in the last ``ACTIVE_S`` (its study is training it)."""
+        """Whether a process is working on the unfinished twin: its heartbeat, or for a run without one, its
+        checkpoints or log written in the last ``ACTIVE_S``."""
+        if self.finished:
+            return False
+        now = time.time() if now is None else now
+        beating = alive(self.run_dir, now)
+        if beating is not None:
+            return beating
         files = [self.run_dir / "train.log", *(self.run_dir / "checkpoints").glob("*.pt")]
         newest = max((f.stat().st_mtime for f in files if f.exists()), default=0.0)
-        return not self.finished and (now or time.time()) - newest < ACTIVE_S
+        return now - newest < ACTIVE_S
 
 
 def _training(settings: dict[str, Any]) -> dict[str, Any]:
