@@ -10,6 +10,7 @@ from agents.policy.history import write_history
 from agents.policy.plots import plot_training_curve, plot_trajectories
 from astarnav_core.atomic import write_json
 from benchmark.calibrate import Calibration
+from benchmark.machine import this_machine
 from benchmark.projection import Projection
 from benchmark.run_config import RunConfig
 from benchmark.run_evaluate import RunEvaluation
@@ -59,6 +60,7 @@ def report(
         "projection": projection.to_dict() if projection is not None else None,
         "calibration": calibration.to_dict() if calibration is not None else None,
         "leaderboard": evaluation.board,
+        "machine": this_machine().to_dict(),  # CPU model, cores, GPU: what `benchmark report` names
     }
     if evaluation.homes:  # a multi-home run, or one tested elsewhere: each training home's test
         metrics["test_homes"] = {name: r.summary() for name, r in evaluation.homes.items()}

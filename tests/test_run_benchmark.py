@@ -11,6 +11,7 @@ import torch
 
 from agents.policy import latest_checkpoint
 from benchmark.cli import main as cli_main
+from benchmark.machine import this_machine
 from benchmark.rundir import HEARTBEAT
 from leaderboard import BenchmarkDef, Store, leaderboard
 from leaderboard.benchmarks import _BENCHMARKS, register_benchmark_def
@@ -67,6 +68,7 @@ def test_a_run_is_tested_on_the_benchmark_it_names_and_in_its_own_home(trained, 
     assert metrics["leaderboard"]["benchmark"] == BENCH.name and metrics["leaderboard"]["status"] == "ranked"
     assert list(metrics["test_homes"]) == ["quantico-1"] and metrics["test_homes"]["quantico-1"]["episodes"] == 2
     assert "episodes_per_home" not in metrics["train"]  # one training home
+    assert metrics["machine"] == this_machine().to_dict()  # what `benchmark report` names beside the numbers
     assert (run_dir / HEARTBEAT).stat().st_mtime == 0  # beaten while it trained and evaluated, stopped at the end
     with Store.open(root) as store:
         rows = {e.name: e for e in leaderboard(store, BENCH.name)}
