@@ -60,7 +60,7 @@ def machine_of(record: dict[str, Any], here: Machine) -> str:
     """The recorded machine (``record["machine"]``), else ``here``, saying it is the report's."""
     if isinstance(record.get("machine"), dict):
         return str(Machine.from_dict(record["machine"]))
-    return f"{here} (the machine that ran `benchmark report`: none was recorded)"
+    return f"{here} (not recorded with these results: the machine that ran `benchmark report`)"
 
 
 def run_name_of(init: str | None) -> str:

@@ -29,8 +29,9 @@ def png(path: Path) -> None:
     Image.fromarray(np.full((4, 4, 3), 200, np.uint8)).save(path)
 
 
-def write_run(root: Path, name: str, cfg: dict, test: dict, figures: bool = True) -> None:
-    """A finished run's folder as ``benchmark run`` writes it: config.json, metrics.json, its figures."""
+def write_run(root: Path, name: str, cfg: dict, test: dict, figures: bool = True, machine: dict | None = None) -> None:
+    """A finished run's folder as ``benchmark run`` writes it: config.json, metrics.json (``machine``: where it
+    ran, left out as runs made before it was recorded), its figures."""
     folder = root / "runs" / name
     write_json(folder / "config.json", {"name": name, "env_id": "PointNav-v1", "nproc": 1, "init": None, **cfg})
     metrics = {
@@ -40,7 +41,7 @@ def write_run(root: Path, name: str, cfg: dict, test: dict, figures: bool = True
         "train": {"steps": cfg["budget"], "episodes": 33_204, "processes": 1},
         "seconds": {"prepare": 60.0, "train": 1200.0, "eval": 400.0, "total": 1660.0},
         "leaderboard": {"benchmark": BENCH, "status": "ranked", "entries": 3},
-    }
+    } | ({"machine": machine} if machine else {})
     write_json(folder / "metrics.json", metrics)
     if figures:
         png(folder / "training_curve.png")
@@ -181,6 +182,16 @@ def test_the_study_command_carries_every_setting_of_its_study_json():
         "`benchmark study gen --curricula pointnav,fwp --seeds 0,1,2 --preset cpu --budget 2500000 "
         "--scene gibson-quantico-0 --inputs paper --homes 1,4 --benchmark pointnav-unseen-v1 --lattice-spacing 0.2`"
     )
+
+
+def test_a_run_is_reported_with_the_machine_it_ran_on_not_the_reports(tmp_path):
+    root, out = tmp_path / "data", tmp_path / "docs" / "results.md"
+    cfg = {"task": "pointnav", "curriculum": "fwp", "scene": "quantico-0", "seed": 3, "budget": 4096, "preset": "smoke"}
+    gpu = Machine("Some Xeon", 16, "NVIDIA H100").to_dict()
+    write_run(root, "elsewhere", cfg, {"spl": 0.5, "success": 0.6, "softspl": 0.5}, figures=False, machine=gpu)
+    assert cli_main(["report", "--data-root", str(root), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "Machine: Some Xeon (16 cores), GPU NVIDIA H100\n" in text and "not recorded" not in text
 
 
 def test_the_machine_is_described_by_its_cpu_model(tmp_path):
