@@ -28,7 +28,7 @@ from benchmark.rundir import run_path, started
 from benchmark.scene_spec import scenes_option
 
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
-from .twins import find_twin
+from .twins import find_twin, run_settings
 
 POLL_S = 1.0
 TWIN_POLL_S = 60.0  # how often the cells waiting for their twins look again
@@ -64,7 +64,7 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
         return RunCell(cell, name, "new", init)
     want = cell_settings(spec, cell)
     cfg = load_run_config(cfg_path)
-    have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}  # the names --resume checks
+    have = run_settings(cfg)  # the names --resume checks
     for key, value in want.items():
         if have[key] != value:
             raise StudyError(

@@ -46,6 +46,11 @@ class Twin:
         return now - newest < ACTIVE_S
 
 
+def run_settings(cfg: RunConfig) -> dict[str, Any]:
+    """A run's settings by option name and its ``lattice_spacing``: what a study cell's settings are matched with."""
+    return cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}
+
+
 def _training(settings: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if k not in UNCHECKED}
 
@@ -70,7 +75,7 @@ def find_twin(want: dict[str, Any], name: str, roots: list[Path]) -> Twin | None
         for run_dir, cfg in _configs(root):
             if i == 0 and run_dir.name == name or cfg.init:
                 continue  # the cell itself; a fine-tune's twin would need its start checked too
-            have = cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}
+            have = run_settings(cfg)
             if _training({k: have.get(k) for k in want}) == training:
                 found.append(Twin(run_dir, (run_dir / "metrics.json").is_file()))
     return max(found, key=lambda t: t.finished, default=None)
