@@ -16,6 +16,8 @@ from typing import Any
 
 from astarnav_core.errors import AstarNavError
 
+EPISODE_STEPS = 500  # the tasks' episode limit (tasks.lifecycle.MAX_EPISODE_STEPS; Habitat's and the paper's)
+
 # Training observations: "cached" reads the VAE posterior of each pose from a latent cache built once per VAE
 # (agents.perception.latent_cache; no rendering while training), "rendered" renders and encodes every step.
 # Evaluation always renders.
@@ -74,6 +76,8 @@ class ExperimentPreset:
     step budget into the curriculum's episode counts when the schedule is announced.
     ``test_steps_per_episode``: the smoke policy barely trains and plays its test episodes to the 500-step limit;
     a trained policy's greedy test episodes are about as long as its late training episodes.
+    ``train_episode_steps``: the training episodes' step limit; 500 (the test's, Habitat's and the paper's) but for
+    the smoke preset, whose 256 steps per env would otherwise end no episode.
     """
 
     name: str
@@ -94,6 +98,7 @@ class ExperimentPreset:
     curriculum_scale: float
     steps_per_episode: int
     test_steps_per_episode: int  # mean greedy test episode length (it projects the evaluation's wall time)
+    train_episode_steps: int  # a training episode is truncated after this many steps (the test's limit is 500)
     ppo: PPOSettings
     policy_use_mu: bool | None
     torch_threads: int | None
@@ -109,6 +114,7 @@ class ExperimentPreset:
             "save_interval",
             "steps_per_episode",
             "test_steps_per_episode",
+            "train_episode_steps",
         ):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -152,9 +158,10 @@ SMOKE = ExperimentPreset(
     num_steps_per_env=32,
     budget=2048,
     save_interval=4,
-    curriculum_scale=0.0001,  # every SWP-10 stage within its ~13 episodes
-    steps_per_episode=150,
+    curriculum_scale=0.0001,  # every SWP-10 stage within the first 8 of its 32 episodes
+    steps_per_episode=64,
     test_steps_per_episode=500,
+    train_episode_steps=64,  # 8 envs x 256 steps: 4 episodes each, so the curriculum and its curve are exercised
     ppo=PPOSettings(num_mini_batches=2, num_learning_epochs=2),
     policy_use_mu=True,
     torch_threads=1,
@@ -178,6 +185,7 @@ CPU = ExperimentPreset(
     curriculum_scale=0.25,
     steps_per_episode=72,
     test_steps_per_episode=72,
+    train_episode_steps=EPISODE_STEPS,
     ppo=PPOSettings(num_mini_batches=2, num_learning_epochs=4),
     policy_use_mu=True,
     torch_threads=1,
@@ -201,6 +209,7 @@ PAPER = ExperimentPreset(
     curriculum_scale=1.0,
     steps_per_episode=100,
     test_steps_per_episode=100,
+    train_episode_steps=EPISODE_STEPS,
     ppo=PPOSettings(num_mini_batches=4, num_learning_epochs=4),
     policy_use_mu=False,
     torch_threads=None,

@@ -6,7 +6,8 @@ projects its wall time from a calibration on the machine at hand). A file withou
 version 1 and is migrated by ``migrate_v1``, which applies the defaults the version-1 code applied when it read
 one (runs made before the latent cache trained on rendered frames, before env ids on PointNav-v1, before
 ``--nproc`` with one process). Version 3 adds ``scenes`` (the homes a run trains in, ``scene`` the first;
-``migrate_v2``: the one ``scene``) and ``homes`` (a multi-home run's prepared files per home). ``trained_by``
+``migrate_v2``: the one ``scene``) and ``homes`` (a multi-home run's prepared files per home). Version 4 adds
+the preset's ``train_episode_steps`` (``migrate_v3``: 500, the limit every earlier run trained with). ``trained_by``
 (``--trained-by``) is optional: a file without it reused no other run's training.
 """
 
@@ -22,10 +23,10 @@ from astarnav_core import seeds
 from astarnav_core.atomic import write_json
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
-from benchmark.presets import OBS_MODES, ExperimentPreset
+from benchmark.presets import EPISODE_STEPS, OBS_MODES, ExperimentPreset
 from leaderboard.held_out import check_trainable
 
-CONFIG_VERSION = 3
+CONFIG_VERSION = 4
 TASKS = {"pointnav": "quantico-0", "pointnav_tl": "pleasant-0"}  # task -> default scene
 DEFAULT_ENV_ID = "PointNav-v1"
 
@@ -170,7 +171,13 @@ def migrate_v2(d: dict[str, Any]) -> dict[str, Any]:
     return {**d, "scenes": [d.get("scene")], "homes": None, "config_version": 3}
 
 
-MIGRATIONS = {1: migrate_v1, 2: migrate_v2}  # version -> the function that lifts it one version
+def migrate_v3(d: dict[str, Any]) -> dict[str, Any]:
+    """A version-3 config.json as version 4: every version-3 run's training episodes ended at 500 steps."""
+    preset = {"train_episode_steps": EPISODE_STEPS} | dict(d.get("preset") or {})
+    return {**d, "preset": preset, "config_version": 4}
+
+
+MIGRATIONS = {1: migrate_v1, 2: migrate_v2, 3: migrate_v3}  # version -> the function that lifts it one version
 
 
 def migrate(d: dict[str, Any], source: str = "config.json") -> dict[str, Any]:

@@ -189,9 +189,16 @@ def home_envs(cfg: RunConfig, inputs: RunInputs, caches: list[Any], seed: int) -
 def training_env(
     cfg: RunConfig, inputs: RunInputs, root: Path, rebuild_cache: bool = False, cache: Any = None, rank: int = 0
 ) -> Any:
-    """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg.obs`` says; rank
-    ``rank`` of a distributed run plays its own episode order (seed + rank)."""
-    preset, seed = cfg.preset, cfg.seed + rank
+    """The batched training env: cached latents (no rendering) or SAPIEN cameras, as ``cfg.obs`` says, its episodes
+    truncated at the preset's ``train_episode_steps``; rank ``rank`` of a distributed run plays its own episode
+    order (seed + rank)."""
+    env = _training_env(cfg, inputs, root, rebuild_cache, cache, cfg.seed + rank)
+    env.max_episode_steps = cfg.preset.train_episode_steps
+    return env
+
+
+def _training_env(cfg: RunConfig, inputs: RunInputs, root: Path, rebuild_cache: bool, cache: Any, seed: int) -> Any:
+    preset = cfg.preset
     if inputs.homes:
         return home_envs(cfg, inputs, cache if cache is not None else training_cache(cfg, inputs, rebuild_cache), seed)
     if cfg.obs == "cached":

@@ -13,11 +13,12 @@ from agents.policy.inputs import UnknownInputProfile
 from astarnav_core.atomic import write_json
 from astarnav_core.errors import AstarNavError
 from benchmark.cli import main as cli_main
-from benchmark.presets import EXPERIMENT_PRESETS, get_preset
+from benchmark.presets import EPISODE_STEPS, EXPERIMENT_PRESETS, get_preset
 from benchmark.run import resolve_init, run_config
 from benchmark.run_config import CONFIG_VERSION, RunConfig, RunConfigError, load_run_config, migrate_v1
 from benchmark.run_train import rl_train_cfg
 from benchmark.rundir import run_path
+from tasks.lifecycle import MAX_EPISODE_STEPS
 
 # `benchmark run --task pointnav --curriculum swp10` as the dict-config code resolved it (its config.json before
 # preparation), computed once from that code and written out here
@@ -110,10 +111,11 @@ def test_the_main_job_resolves_to_the_values_the_dict_config_had(tmp_path):
     new = cfg.to_dict()
     dropped = ("expected_sps", "expected_minutes")  # speeds of one machine: calibrated at start now
     old = {**OLD_MAIN_JOB, "preset": {k: v for k, v in OLD_MAIN_JOB["preset"].items() if k not in dropped}}
-    added = {"config_version": 3, "inputs": "default", "minutes": None, "scenes": ["quantico-0"], "homes": None}
+    added = {"config_version": 4, "inputs": "default", "minutes": None, "scenes": ["quantico-0"], "homes": None}
     added |= {"benchmark": "", "trained_by": None}  # tested where its home counts; its own training
     added |= {"vae": None, "scene_sha256": None, "train_episodes": None, "test_episodes": None}  # until prepared
-    assert new == {**old, **added, "preset": {**old["preset"], "test_steps_per_episode": 72}}
+    preset_added = {"test_steps_per_episode": 72, "train_episode_steps": 500}
+    assert new == {**old, **added, "preset": {**old["preset"], **preset_added}}
     rl = rl_train_cfg(cfg, num_actions=3)
     assert {k: v for k, v in rl.items() if k not in ("actor", "critic")} == OLD_MAIN_JOB_RSL_RL
 
@@ -137,6 +139,13 @@ def test_an_old_config_json_is_migrated_and_resumes(tmp_path):
     cfg = RunConfig.from_dict(older)
     assert cfg.preset.policy_use_mu is None and cfg.preset.torch_threads is None  # the VAE's own, torch's own
     assert cfg.preset.test_steps_per_episode == cfg.preset.steps_per_episode
+    assert cfg.preset.train_episode_steps == MAX_EPISODE_STEPS  # what every run before version 4 trained with
+
+
+def test_the_presets_episode_limit_is_the_tasks():
+    assert EPISODE_STEPS == MAX_EPISODE_STEPS
+    assert get_preset("cpu").train_episode_steps == get_preset("paper").train_episode_steps == MAX_EPISODE_STEPS
+    assert get_preset("smoke").train_episode_steps < get_preset("smoke").budget // get_preset("smoke").num_envs
 
 
 def test_malformed_and_future_configs_are_refused_naming_what_is_wrong(tmp_path):
