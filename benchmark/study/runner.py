@@ -218,7 +218,15 @@ def execute_cells(
     queue, running, failures, shown = list(cells), [], [], ""
     roots, waiting, looked = [root, *(reuse or [])], [], time.time()
     gpu_of: dict[int, int] = {}  # child pid -> its GPU
-    bar = tqdm(total=len(cells), desc=f"study {spec.name}", unit="run", disable=not progress)
+    # no rate or time left: tqdm would extrapolate them from this session's runs, and one resumed near its end
+    # or reusing another's training makes a day's grid look like minutes
+    bar = tqdm(
+        total=len(cells),
+        desc=f"study {spec.name}",
+        unit="run",
+        disable=not progress,
+        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs [{elapsed}{postfix}]",
+    )
     try:
         while queue or running or waiting:
             if waiting and time.time() - looked >= TWIN_POLL_S:  # look again for the twins waited for
