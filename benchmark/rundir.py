@@ -89,9 +89,10 @@ def heartbeat(run_dir: Path, every_s: float = HEARTBEAT_S) -> Iterator[None]:
 
     def loop() -> None:
         while True:
-            if run_dir.is_dir():
+            there = run_dir.is_dir()
+            if there:
                 beat()
-            if stop.wait(every_s):
+            if stop.wait(every_s if there else min(every_s, 1.0)):  # the first beat soon after the folder is made
                 return
 
     thread = threading.Thread(target=loop, name="run-heartbeat", daemon=True)
