@@ -20,6 +20,7 @@ from benchmark.study import runner
 from benchmark.study.archive import save_run
 from benchmark.study.runner import RunCell, cell_config, execute_cells, run_argv, twin_plan
 from benchmark.study.spec import StudySpec
+from benchmark.study.study import typical_run
 from benchmark.study.twins import ACTIVE_S
 
 SPEC = StudySpec("twins", ("pointnav", "swp10"), (0,), "smoke", get_preset("smoke").budget, scene="quantico-1")
@@ -141,3 +142,19 @@ def test_the_archive_names_a_reused_run_of_another_data_root_without_its_path(tm
     kept = save_run(tmp_path / "archive", SPEC, root, POINTNAV)
     assert json.loads((kept / "config.json").read_text())["trained_by"] == "pointnav-elsewhere"
     assert str(tmp_path) not in (kept / "config.json").read_text()
+
+
+def test_the_study_names_a_typical_run_from_the_finished_runs_that_trained(tmp_path):
+    """The study's first line says what a finished run took (the median over those that trained), instead of
+    a rate extrapolated from this session's runs; a run reusing another's training only evaluated."""
+    root = tmp_path / "study"
+    cells = []
+    for k, (seconds, trained_by) in enumerate(((600.0, None), (1800.0, None), (2400.0, None), (60.0, "twin"))):
+        run_dir = root / "runs" / f"run-{k}"
+        run_dir.mkdir(parents=True)
+        train = {"steps": 1} | ({"trained_by": trained_by} if trained_by else {})
+        (run_dir / "metrics.json").write_text(json.dumps({"train": train, "seconds": {"total": seconds}}))
+        cells.append(RunCell(POINTNAV, f"run-{k}", "done"))
+    cells.append(RunCell(SWP10, "run-new", "new"))
+    assert typical_run(root, cells) == "; a finished run took 30 min (median of 3)"
+    assert typical_run(root, cells[3:]) == ""  # only a reused run and one not started

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
+import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
+
+from benchmark.rundir import run_path
 
 from .archive import restore, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
@@ -113,6 +118,22 @@ def run_study(
     return {"files": out, "runs": len(grid) + len(spec.transfer_cells()), "ran": len(ran), "seconds": time.time() - t0}
 
 
+def typical_run(root: Path, cells: list[RunCell]) -> str:
+    """``"; a finished run took N min (median of K)"`` over the finished cells that trained (a run reusing
+    another's training only evaluates), from their metrics.json; empty when none did."""
+    minutes = []
+    for c in cells:
+        path = run_path(root, c.name) / "metrics.json"
+        if c.status == "done" and path.is_file():
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+                metrics = json.loads(path.read_text())
+                if not metrics["train"].get("trained_by"):
+                    minutes.append(float(metrics["seconds"]["total"]) / 60)
+    if not minutes:
+        return ""
+    return f"; a finished run took {statistics.median(minutes):.0f} min (median of {len(minutes)})"
+
+
 def _run_phase(
     spec: StudySpec,
     root: Path,
@@ -130,7 +151,7 @@ def _run_phase(
     tqdm.write(
         f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
         f"{sum(c.status == 'resume' for c in todo)} to resume, {sum(c.status == 'new' for c in todo)} "
-        f"to start ({jobs} at a time)"
+        f"to start ({jobs} at a time){typical_run(root, cells)}"
     )
     if not todo:
         return []
