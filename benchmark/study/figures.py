@@ -78,7 +78,9 @@ def plot_paths(navmap: Any, agents: dict[str, dict[str, Any]], path: Path, episo
     n = min([episodes, *(len(a["trajectories"]) for a in agents.values())]) if agents else 0
     cols = 4
     rows = max(1, -(-n // cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 4 * rows), squeeze=False)
+    nx, ny = navmap.free.shape
+    aspect = min(2.0, max(0.5, ny / nx))  # each panel as tall as the map, so the rows stand without gaps
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, (4 * aspect + 0.4) * rows), squeeze=False)
     for i, ax in enumerate(axes.flat):
         if i >= n:
             ax.axis("off")
