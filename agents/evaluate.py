@@ -74,9 +74,12 @@ def play_episodes(
     on_step: Callable[[], None] | None = None,
     progress: bool = False,
     desc: str = "eval",
+    first: int = 0,
 ) -> EvalResult:
-    """Play episodes 0..n-1 of ``env`` (file order: ``shuffle=False``), each exactly once, with every env of the
-    batch; results come back in episode order. ``n_episodes`` defaults to ``len(env.episodes)``.
+    """Play episodes ``first``..n-1 of ``env`` (file order: ``shuffle=False``), each exactly once, with every env
+    of the batch; results come back in episode order. ``n_episodes`` defaults to ``len(env.episodes)``; ``first``
+    > 0 resumes an evaluation whose earlier episodes are done (each episode's result does not depend on which
+    env of the batch plays it, or after which episode).
 
     ``keep_trajectories``: poses and actions of the first K episodes (enough to plot or film them).
     ``episode_s``: an episode taking more of this process's CPU time raises AgentFault("episode time limit");
@@ -89,15 +92,17 @@ def play_episodes(
     n = int(n_episodes or len(env.episodes))
     if n > len(env.episodes):
         raise ValueError(f"the env holds {len(env.episodes)} episodes, {n} were asked for")
+    if not 0 <= first <= n:
+        raise ValueError(f"first episode {first}: must be within 0..{n}")
     done: dict[int, tuple[dict, dict | None]] = {}
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, first_episode=first) if first else env.reset(seed=seed)
     obs = with_pose(obs, info)
     _call("reset", agent.reset, torch.ones(num, dtype=torch.bool))
     traces = [_start_trace(obs, k) for k in range(num)]
     started = [time.process_time()] * num
-    streamed = 0  # episodes handed to on_episode so far (in file order)
-    bar = tqdm(total=n, desc=desc, unit="ep", disable=not progress, leave=False)
-    while len(done) < n:
+    streamed = first  # the next episode to hand to on_episode (in file order)
+    bar = tqdm(total=n, initial=first, desc=desc, unit="ep", disable=not progress, leave=False)
+    while len(done) < n - first:
         with torch.no_grad():
             action = checked_action(_call("act", agent.act, obs), num, env.num_actions)
         obs, _reward, _term, _trunc, info = env.step(action)
@@ -118,7 +123,7 @@ def play_episodes(
         for k in finished:
             ep = _metrics(env, info, k)
             index = int(ep["episode_index"])
-            if index < n and index not in done:  # an episode handed out again (the order wrapped) is not counted
+            if first <= index < n and index not in done:  # one handed out again (the order wrapped) is not counted
                 trace = traces[k] if index < keep_trajectories else None
                 if trace is not None:
                     trace.update(
@@ -136,7 +141,7 @@ def play_episodes(
                 on_episode(streamed, *done[streamed])
             streamed += 1
     bar.close()
-    ordered = [done[i] for i in range(n)]
+    ordered = [done[i] for i in range(first, n)]
     return EvalResult([e for e, _ in ordered], [t for _, t in ordered if t is not None])
 
 

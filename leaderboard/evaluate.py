@@ -30,6 +30,7 @@ from astarnav_core.seeds import check_seed
 
 from .benchmarks import PreparedBenchmark
 from .errors import LeaderboardError, SubmissionRefused
+from .journal import EvalJournal
 from .registry import get_kind, resolve
 from .submission import Submission
 
@@ -183,11 +184,16 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
         for module in job["imports"]:  # the modules that registered the env id (a spawned child starts bare)
             importlib.import_module(module)
         weights = load_weights(job["checkpoint"]) if job["checkpoint"] else None
-    several, offset = len(job["homes"]) > 1, 0
+    several, offset, ready = len(job["homes"]) > 1, 0, False
     for k, home in enumerate(job["homes"]):
+        if offset + home["n"] <= job["first"]:  # a resumed evaluation: every episode of this home is done
+            offset += home["n"]
+            continue
         env, agent = _load(job, home, weights)
-        conn.send(("ready", job["n_episodes"]) if k == 0 else ("alive",))
-        _play_home(conn, job, env, agent, home, offset, several, job["keep_trajectories"] if k == 0 else 0)
+        conn.send(("alive",) if ready else ("ready", job["n_episodes"]))
+        ready = True
+        keep = job["keep_trajectories"] if k == 0 else 0
+        _play_home(conn, job, env, agent, home, offset, several, keep, max(0, job["first"] - offset))
         if k + 1 < len(job["homes"]):  # closed before the next home's is built; the last closes as the child exits
             env.close()
         offset += home["n"]
@@ -195,18 +201,27 @@ def _play(conn: Any, job: dict[str, Any]) -> None:
 
 
 def _play_home(
-    conn: Any, job: dict[str, Any], env: Any, agent: Any, home: dict[str, Any], offset: int, several: bool, keep: int
+    conn: Any,
+    job: dict[str, Any],
+    env: Any,
+    agent: Any,
+    home: dict[str, Any],
+    offset: int,
+    several: bool,
+    keep: int,
+    first: int,
 ) -> None:
-    """One home's episodes through the one evaluation loop, streamed to the parent."""
+    """One home's episodes from its ``first`` through the one evaluation loop, streamed to the parent with the
+    CPU time used so far."""
     from agents.evaluate import play_episodes
 
     def send(k: int, ep: dict[str, Any], traj: dict[str, Any] | None) -> None:
         if several:
             ep = ep | {"episode_id": f"{home['scene']}/{ep['episode_id']}"}
-        conn.send(("episode", offset + k, ep, traj))
+        conn.send(("episode", offset + k, ep, traj, time.process_time()))
 
-    # a non-train split plays the file's episodes in order (tasks.make_env); reset(seed) starts at the first
-    play_episodes(env, agent, home["n"], job["seed"], keep, job["episode_s"], on_episode=send, on_step=_Heartbeat(conn))
+    # a non-train split plays the file's episodes in order (tasks.make_env); reset(seed) starts at ``first``
+    play_episodes(env, agent, home["n"], job["seed"], keep, job["episode_s"], send, _Heartbeat(conn), first=first)
 
 
 class _Heartbeat:
@@ -223,9 +238,15 @@ class _Heartbeat:
 
 
 def evaluate(
-    sub: Submission, prepared: PreparedBenchmark, limits: EvalLimits = EvalLimits(), seed: int = 0
+    sub: Submission,
+    prepared: PreparedBenchmark,
+    limits: EvalLimits = EvalLimits(),
+    seed: int = 0,
+    journal: EvalJournal | None = None,
 ) -> EvalResult:
-    """Evaluate a submission on a benchmark in a spawned child process; never raises for agent faults."""
+    """Evaluate a submission on a benchmark in a spawned child process; never raises for agent faults.
+    ``journal``: the episodes an earlier, killed part of the same evaluation finished are kept, and the child
+    plays from the next one (``leaderboard.journal``); each new episode is added to it."""
     from tasks.vector import env_class
 
     from .adapters import preflight
@@ -255,16 +276,23 @@ def evaluate(
         "keep_trajectories": limits.keep_trajectories,
         "parent_pid": os.getpid(),
     }
+    result = EvalResult(ok=False)
+    if journal is not None:
+        result.episodes, result.trajectories = journal.load()
+    job["first"] = len(result.episodes)
+    if job["first"] >= n:  # every episode was finished before the kill
+        result.ok, result.episodes = True, result.episodes[:n]
+        return result
     ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(send, job), daemon=True, name="leaderboard-eval")
     start = time.monotonic()
     proc.start()
     send.close()
-    result = EvalResult(ok=False)
-    bar = tqdm(total=n, desc=f"eval {prepared.bench.name}", unit="ep", disable=not limits.progress, leave=False)
+    desc = f"eval {prepared.bench.name}"
+    bar = tqdm(total=n, initial=job["first"], desc=desc, unit="ep", disable=not limits.progress, leave=False)
     try:
-        _watch(recv, proc, start, limits, result, bar)
+        _watch(recv, proc, start, limits, result, bar, journal)
     finally:
         bar.close()
         if result.ok:  # a child that sent "done" exits by itself; killed, it would leak its semaphores
@@ -280,9 +308,13 @@ def evaluate(
     return result
 
 
-def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalResult, bar: tqdm) -> None:
-    """Receive the child's messages until done, failure, death or a time limit."""
+def _watch(
+    recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalResult, bar: tqdm, journal: EvalJournal | None
+) -> None:
+    """Receive the child's messages until done, failure, death or a time limit; the CPU time limit counts what
+    the journal's earlier parts used."""
     ready, last, wall_s = False, time.monotonic(), WALL_FACTOR * limits.total_s
+    before_s = journal.cpu_s if journal is not None else 0.0
     while True:
         now = time.monotonic()
         total_left = start + wall_s - now
@@ -313,9 +345,9 @@ def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalR
             result.detail = f"evaluation process died (exit code {proc.exitcode}) after {len(result.episodes)} episodes"
             return
         last = time.monotonic()
-        if msg[0] == "alive" and len(msg) > 1 and msg[1] > limits.total_s:
+        if msg[0] == "alive" and len(msg) > 1 and before_s + msg[1] > limits.total_s:
             result.reason = "total time limit"
-            result.detail = f"evaluation used {msg[1]:.0f} s of CPU time, past its {limits.total_s:g} s"
+            result.detail = f"evaluation used {before_s + msg[1]:.0f} s of CPU time, past its {limits.total_s:g} s"
             return
         if msg[0] == "ready":
             ready = True
@@ -323,6 +355,8 @@ def _watch(recv: Any, proc: Any, start: float, limits: EvalLimits, result: EvalR
             result.episodes.append(msg[2])
             if msg[3] is not None:
                 result.trajectories.append(msg[3])
+            if journal is not None:
+                journal.append(msg[1], msg[2], msg[3], before_s + msg[4])
             bar.update(1)
         elif msg[0] == "refused":
             raise SubmissionRefused(msg[1])

@@ -60,7 +60,7 @@ def pending_dir(root: str | Path | None = None) -> Path:
     return data_root(root) / PENDING_DIR
 
 
-def _plain(value: Any) -> Any:
+def json_scalar(value: Any) -> Any:
     """JSON for numpy scalars an episode's metrics may hold."""
     if hasattr(value, "item"):
         return value.item()
@@ -71,7 +71,7 @@ def save_pending(done: FinishedEvaluation, root: str | Path | None = None) -> Pa
     """Write ``done`` atomically under the data root; returns its path."""
     folder = pending_dir(root)
     path = folder / f"{done.benchmark}-{done.sha256[:12]}-{os.getpid()}-{time.time_ns()}.json"
-    write_json(path, json.loads(json.dumps(done.to_dict(), default=_plain)))
+    write_json(path, json.loads(json.dumps(done.to_dict(), default=json_scalar)))
     return path
 
 

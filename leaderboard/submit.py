@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import shutil
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from astarnav_core.atomic import atomic_dir
 from astarnav_core.paths import check_name, data_root
 from astarnav_core.seeds import check_seed
 
 from .benchmarks import DEFAULT_BENCHMARK, PreparedBenchmark, prepare_benchmark
-from .errors import StoreError
+from .errors import LeaderboardError, StoreError
 from .evaluate import EvalLimits, EvalResult, evaluate
+from .journal import EvalJournal
 from .pending import FinishedEvaluation, save_pending
 from .privileged import BASELINES, baseline_manifest, baseline_name, check_privileged
 from .store import Store
@@ -136,7 +138,13 @@ def submit(
         stale = store.older_baselines(name, sub.manifest.agent_kind, sub.sha256) if supersede_baseline else ()
         store.check_name(name, sub.sha256, allow=stale)
         db_path = store.path
-    result = evaluate(sub, prepared, limits or EvalLimits(), seed)
+    limits = limits or EvalLimits()
+    journal = EvalJournal.for_evaluation(root, evaluation_key(sub.sha256, benchmark, prepared, limits, seed))
+    try:
+        result = evaluate(sub, prepared, limits, seed, journal)  # resumes an evaluation killed part way
+    except LeaderboardError:  # refused (the operator's or the submission's mistake): nothing to resume
+        journal.discard()
+        raise
     if result.ok:
         _copy_artifacts(sub, artifacts_dir(db_path, sub.sha256, benchmark))
         if videos > 0:
@@ -154,12 +162,29 @@ def submit(
     )
     try:
         with Store(db_path, busy_timeout_s=RECORD_BUSY_S) as store:
-            return record_evaluation(store, done)
+            outcome = record_evaluation(store, done)
     except StoreError as exc:  # locked past the wait, or not writable now: keep the finished evaluation
         kept = save_pending(done, root)
+        journal.discard()
         return SubmitOutcome(
             "pending", name, benchmark, sub.sha256, result=result, pending_file=kept, pending_reason=str(exc)
         )
+    journal.discard()
+    return outcome
+
+
+def evaluation_key(
+    sha256: str, benchmark: str, prepared: PreparedBenchmark, limits: EvalLimits, seed: int
+) -> dict[str, Any]:
+    """What makes two evaluations the same one (a journal of another key is not resumed): the submission, the
+    benchmark and its episodes, the seed and the limits."""
+    return {
+        "sha256": sha256,
+        "benchmark": benchmark,
+        "episodes_sha256": prepared.episodes_sha256,
+        "seed": seed,
+        "limits": {k: v for k, v in asdict(limits).items() if k != "progress"},
+    }
 
 
 def _write_videos(prepared: PreparedBenchmark, result: EvalResult, dest: Path, n: int) -> None:

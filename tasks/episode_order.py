@@ -24,9 +24,10 @@ class EpisodeOrder:
         self.count, self.shuffle = int(count), bool(shuffle)
         self.restart(seed)
 
-    def restart(self, seed: int) -> None:
+    def restart(self, seed: int, start: int = 0) -> None:
+        """Start again from the seed; in file order at episode ``start`` (an evaluation resumed there)."""
         self._rng = np.random.default_rng(int(seed))
-        self._cursor = 0
+        self._cursor = int(start)
 
     def next(self, n: int) -> list[int]:
         if self.shuffle:

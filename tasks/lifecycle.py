@@ -70,11 +70,12 @@ class NavBatchEnv(ABC):
         """The observation of every agent now."""
 
     # ---------------------------------------------------------------- the lifecycle
-    def reset(self, seed: int | None = None) -> tuple[dict, dict]:
-        """Start a new episode in every env; ``seed`` restarts the episode order."""
+    def reset(self, seed: int | None = None, first_episode: int = 0) -> tuple[dict, dict]:
+        """Start a new episode in every env; ``seed`` restarts the episode order (in file order at
+        ``first_episode``)."""
         if seed is not None:
             self.seed = int(seed)
-            self.order.restart(self.seed)
+            self.order.restart(self.seed, first_episode)
         self._begin(list(range(self.num_envs)), self.seed)
         agents = self._agents()
         return self.observe(), {k: agents[k] for k in ("positions", "yaw", "episode_index")}
