@@ -78,8 +78,8 @@ def play_episodes(
 ) -> EvalResult:
     """Play episodes ``first``..n-1 of ``env`` (file order: ``shuffle=False``), each exactly once, with every env
     of the batch; results come back in episode order. ``n_episodes`` defaults to ``len(env.episodes)``; ``first``
-    > 0 resumes an evaluation whose earlier episodes are done (each episode's result does not depend on which
-    env of the batch plays it, or after which episode).
+    > 0 resumes an evaluation whose earlier episodes are done (a deterministic agent's episode does not depend on
+    which env of the batch plays it, or after which episode).
 
     ``keep_trajectories``: poses and actions of the first K episodes (enough to plot or film them).
     ``episode_s``: an episode taking more of this process's CPU time raises AgentFault("episode time limit");

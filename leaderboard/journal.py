@@ -5,8 +5,10 @@ The parent appends each episode the child streams, as one JSON line, to
 the line being written). The first line is the journal's key: the submission's sha256, the benchmark and the
 sha256 of its episodes, the seed and what else shapes the result. The same evaluation started again reads the
 episodes back and the child plays from the next one; a journal of another key, or one that cannot be read, is
-started afresh. Each episode's result does not depend on which env of the batch plays it or after which episode
-(``agents.evaluate.play_episodes``), so a resumed evaluation records what one run straight through would. The
+started afresh. A deterministic agent's episode does not depend on which env of the batch plays it or after which
+episode (``agents.evaluate.play_episodes``), so for the oracle or a greedy policy on the VAE's mean a resumed
+evaluation records what one played straight through records; an agent that draws random numbers (the random
+baseline, a policy sampling z) makes fresh draws after the resume, as it would with another batch size. The
 journal is removed once the evaluation is recorded (or kept pending). It is the evaluator's own file, in the
 operator's data root: nothing in it comes from a submission's files.
 """
