@@ -58,6 +58,7 @@ def test_a_resumed_evaluation_plays_only_the_rest_and_equals_one_played_through(
     lines = journal.path.read_text().splitlines()
     assert len(lines) == 1 + BENCH.n_episodes  # the key, then each episode once: the torn line was dropped
     assert [json.loads(line)["index"] for line in lines[1:]] == list(range(BENCH.n_episodes))
+    journal.discard()
 
 
 def test_a_journal_of_another_evaluation_is_started_afresh(setup):
@@ -74,6 +75,8 @@ def test_a_journal_of_another_evaluation_is_started_afresh(setup):
         done.append(i, ep, whole.trajectories[i] if i < len(whole.trajectories) else None, 1.0)
     again = evaluate(sub, prepared, LIMITS, journal=done)  # every episode was done: no child is started
     assert again.ok and plain(again.episodes) == plain(whole.episodes)
+    other.discard()
+    done.discard()
 
 
 def _submit(root: str) -> None:  # pragma: no cover - runs in a child process that the test kills
