@@ -165,11 +165,10 @@ def submit(
             outcome = record_evaluation(store, done)
     except StoreError as exc:  # locked past the wait, or not writable now: keep the finished evaluation
         kept = save_pending(done, root)
-        journal.discard()
-        return SubmitOutcome(
+        outcome = SubmitOutcome(
             "pending", name, benchmark, sub.sha256, result=result, pending_file=kept, pending_reason=str(exc)
         )
-    journal.discard()
+    journal.discard()  # recorded or kept pending: nothing left to resume
     return outcome
 
 
