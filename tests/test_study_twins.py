@@ -21,7 +21,7 @@ from benchmark.study.archive import save_run
 from benchmark.study.runner import RunCell, cell_config, execute_cells, run_argv, twin_plan
 from benchmark.study.spec import StudySpec
 from benchmark.study.study import typical_run
-from benchmark.study.twins import ACTIVE_S
+from benchmark.study.twins import ACTIVE_S, find_twin
 
 SPEC = StudySpec("twins", ("pointnav", "swp10"), (0,), "smoke", get_preset("smoke").budget, scene="quantico-1")
 POINTNAV, SWP10 = SPEC.cells()
@@ -108,6 +108,40 @@ def test_a_heartbeat_waits_for_its_folder_and_survives_its_removal(tmp_path):
         run_dir.rmdir()  # a failed preparation removes the folder under it
         time.sleep(0.1)
     assert not run_dir.exists() and alive(run_dir) is None
+
+
+def test_a_started_cell_whose_twin_finished_drops_its_partial_training_for_the_twins(tmp_path, monkeypatch):
+    """A session stopped with a shared cell half trained in both studies: the one reaching it later does not
+    train the rest again; a started cell whose twin read other prepared files keeps its own training."""
+    root, other = tmp_path / "study", tmp_path / "other"
+    name = SPEC.run_name(POINTNAV)
+    partial = write_run(root, POINTNAV, name, finished=False, benchmark="")
+    (partial / "checkpoints" / "model_20.pt").write_bytes(b"partial")
+    twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=False)
+    started = RunCell(POINTNAV, name, "resume")
+    os.utime(twin / "train.log")
+    assert twin_plan(SPEC, started, [root, other]) == (started, True)  # being trained: wait, never both
+    (twin / "metrics.json").write_text("{}")
+    rc, wait = twin_plan(SPEC, started, [root, other])
+    assert (rc.status, rc.trained_by, wait) == ("restart", twin, False)
+    argv = run_argv(SPEC, rc, root)
+    assert argv[argv.index("--trained-by") + 1] == str(twin) and "--resume" not in argv
+    recorded = tmp_path / "argv.txt"
+    record = "import sys, pathlib; pathlib.Path(sys.argv[1]).write_text(str(pathlib.Path(sys.argv[2]).exists()))"
+    monkeypatch.setattr(
+        runner, "run_argv", lambda spec, rc, root, device: [sys.executable, "-c", record, str(recorded), str(partial)]
+    )
+    assert execute_cells(SPEC, [rc], root, jobs=1, progress=False) == []
+    assert recorded.read_text() == "False"  # the partial run was gone when the reusing run started
+    assert "its own partial training dropped" in (root / "studies" / SPEC.name / "logs" / f"{name}.log").read_text()
+
+    vae = tmp_path / "other-vae.pt"
+    vae.write_bytes(b"another VAE")
+    elsewhere = write_run(tmp_path / "third", POINTNAV, "pointnav-third", finished=True, vae=str(vae))
+    write_run(root, POINTNAV, name, finished=False, benchmark="")
+    roots = [root, elsewhere.parent.parent]
+    assert find_twin(runner.cell_settings(SPEC, POINTNAV), name, roots).run_dir == elsewhere
+    assert twin_plan(SPEC, started, roots) == (started, False)
 
 
 def test_a_waiting_cell_runs_after_the_others_once_its_twin_finishes(tmp_path, monkeypatch):

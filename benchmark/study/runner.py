@@ -3,7 +3,9 @@
 Runs go out as child processes (``--jobs`` at a time), each logging to ``studies/NAME/logs/RUN.log``. A finished
 run (its ``metrics.json`` written) is reused; a started one is continued with ``--resume``. Children die with
 the study (Linux parent-death signal), so a killed study leaves runs that the next call resumes. A new run
-whose twin (``.twins``: the same training, tested on another benchmark) has finished reuses its training.
+whose twin (``.twins``: the same training, tested on another benchmark) has finished reuses its training; so
+does a started one, its partial training dropped (it repeats the twin's bit for bit). A cell whose twin is being
+trained waits for it.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ from typing import Any
 
 from tqdm import tqdm
 
+from astarnav_core.errors import AstarNavError
 from benchmark.presets import get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
+from benchmark.run_reuse import check_same_training
 from benchmark.rundir import run_path, started
 from benchmark.scene_spec import scenes_option
 
@@ -38,13 +42,13 @@ _PR_SET_PDEATHSIG = 1
 @dataclass
 class RunCell:
     """A study cell and what its run folder holds: ``done``, ``resume`` or ``new`` (``init``: a run to start
-    from)."""
+    from); ``restart``: a started run to drop and start again from its finished twin's training."""
 
     cell: Cell
     name: str
     status: str
     init: str | None = None
-    trained_by: Path | None = None  # a finished twin whose training the new run reuses (``.twins``)
+    trained_by: Path | None = None  # a finished twin whose training the run reuses (``.twins``)
 
     @property
     def label(self) -> str:
@@ -71,7 +75,8 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
                 f"run {name} exists with {key} {have[key]!r}, the study needs {value!r} "
                 f"({cfg_path}): move the run away, or give the study other settings"
             )
-    return RunCell(cell, name, "done" if (run_dir / "metrics.json").is_file() else "resume", init)
+    status = "done" if (run_dir / "metrics.json").is_file() else "resume"
+    return RunCell(cell, name, status, init, Path(cfg.trained_by) if cfg.trained_by else None)
 
 
 def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
@@ -131,16 +136,24 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
 
 
 def twin_plan(spec: StudySpec, rc: RunCell, roots: list[Path]) -> tuple[RunCell, bool]:
-    """A new cell as it is to start: with ``trained_by`` when a finished twin trained it (``.twins``); and
-    whether to wait, its twin being trained now."""
-    if rc.status != "new" or rc.init:
+    """A cell as it is to start (``roots[0]``: the study's data root), and whether to wait, its twin being
+    trained now (``.twins``). A new cell whose twin has finished reuses its training (``trained_by``); a started
+    one does too (``restart``) once the twin is checked to train what it trains, else it continues its own."""
+    if rc.status not in ("new", "resume") or rc.init or rc.trained_by:
         return rc, False
     twin = find_twin(cell_settings(spec, rc.cell), rc.name, roots)
     if twin is None:
         return rc, False
-    if twin.finished:
-        return replace(rc, trained_by=twin.run_dir), False
-    return rc, twin.active()
+    if not twin.finished:
+        return rc, twin.active()
+    if rc.status == "resume":
+        mine = load_run_config(run_path(roots[0], rc.name) / "config.json")
+        try:
+            check_same_training(mine, load_run_config(twin.run_dir / "config.json"), twin.run_dir)
+        except AstarNavError:
+            return rc, False  # other prepared files (e.g. another VAE): its own training is not the twin's
+        return replace(rc, status="restart", trained_by=twin.run_dir), False
+    return replace(rc, trained_by=twin.run_dir), False
 
 
 def least_busy_gpu(busy: list[int], gpus: int) -> int:
@@ -237,6 +250,9 @@ def execute_cells(
                     waiting.append(cell)
                     continue
                 reused = f" (the training of {cell.trained_by} reused)" if cell.trained_by else ""
+                if cell.status == "restart":  # its partial training repeats the finished twin's: dropped
+                    shutil.rmtree(run_path(root, cell.name))
+                    reused += ", its own partial training dropped"
                 log = open(logs / f"{cell.name}.log", "a", buffering=1)
                 log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}{reused}\n")
                 child_env = env
