@@ -77,21 +77,32 @@ def save_topdown(
     return out
 
 
+def open_heading(nav: NavMap, xy: np.ndarray, headings: int = 36, reach: float = 10.0) -> float:
+    """The yaw (rad) of the longest free ray from ``xy`` over the navmap, among ``headings`` evenly spaced: a
+    view that looks into the room rather than at the nearest wall."""
+    yaws = np.arange(headings) * (2 * np.pi / headings)
+    steps = np.arange(1, int(reach / nav.resolution) + 1) * nav.resolution
+    rays = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)
+    points = np.asarray(xy)[None, None, :] + steps[None, :, None] * rays[:, None, :]
+    free = nav.is_free(points.reshape(-1, 2)).reshape(headings, len(steps))
+    length = np.where(free.all(axis=1), len(steps), np.argmin(free, axis=1))
+    return float(yaws[int(np.argmax(length))])
+
+
 def save_views(
     bundle, out: Path, n: int = 4, size: int = 128, seed: int = 0, look_at: np.ndarray | None = None
 ) -> Path:
     """A strip of RGB (top) and depth (bottom) views from ``n`` spread-out free points of a bundle, each looking
-    along a random yaw or, given ``look_at`` (world xy), towards that point."""
+    along its longest free ray (``open_heading``) or, given ``look_at`` (world xy), towards that point."""
     from .sapien_scene import MAX_DEPTH, BundleViewer
 
     nav = bundle.navmap
-    rng = np.random.default_rng(seed)
     picks = spread_free_cells(nav, n, seed)  # views from different parts of the home
     viewer = BundleViewer(bundle, size, size)
     fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6), dpi=110, squeeze=False)
     for k, ij in enumerate(picks):
         xy = nav.cell_to_world(ij)
-        yaw = float(rng.uniform(0, 2 * np.pi))
+        yaw = open_heading(nav, xy)
         if look_at is not None:
             yaw = float(np.arctan2(*(np.asarray(look_at) - xy)[::-1]))
         frame = viewer.view(xy, yaw)

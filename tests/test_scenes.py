@@ -346,3 +346,16 @@ def test_missing_render_device_gives_one_clear_message(tmp_path):
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "mesa-vulkan-drivers" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_views_look_along_the_longest_free_ray():
+    """``scenes show --views`` looks into the room: from a point by the west wall of a 4 m x 1 m corridor the
+    longest free ray runs east, whatever side the nearest wall is on."""
+    from scene_import.navmap import NavMap
+    from scene_import.topdown import open_heading
+
+    free = np.zeros((100, 40), dtype=bool)
+    free[10:90, 10:30] = True  # 4 m (x) by 1 m (y) at 0.05 m
+    nav = NavMap(free, np.zeros(2), 0.05, 0.0, ~free)
+    assert open_heading(nav, np.array([0.6, 1.0])) == pytest.approx(0.0)  # east, along the corridor
+    assert open_heading(nav, np.array([4.4, 1.0])) == pytest.approx(np.pi)  # from the east end: west
