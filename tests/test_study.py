@@ -134,6 +134,19 @@ def test_t_interval_and_paired_difference_on_known_values():
     assert better.low > 0.08 and better.high < 0.12 and better.p_value < 1e-6 and better.verdict() == "beats PointNav"
     same = paired_difference(ref, ref)
     assert same.mean == 0 and same.p_value == 1.0 and same.verdict().startswith("not distinguishable")
+    # most episodes a hair better, a few failed outright: the mean's CI is below 0, the ranks lean up
+    mixed = ref + 0.01
+    mixed[:30] = 0.0
+    split = paired_difference(mixed, ref)
+    assert split.high < 0 and split.p_value < 1e-6 and split.rank_sign > 0
+    assert split.verdict().startswith("not distinguishable")
+    # a few failed and the rest tie within noise: the CI is below 0, the ranks are not significant
+    noisy = ref + rng.normal(0, 0.05, 300)
+    noisy[:12] = 0.0
+    weak = paired_difference(noisy, ref)
+    assert weak.high < 0 and weak.p_value > 0.05 and weak.verdict().startswith("not distinguishable")
+    worse = paired_difference(ref - 0.1 + rng.normal(0, 0.05, 300), ref)
+    assert worse.rank_sign < 0 and worse.verdict() == "below PointNav"
     with pytest.raises(ValueError):
         paired_difference([1.0, 2.0], [1.0])
 

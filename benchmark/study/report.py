@@ -25,7 +25,7 @@ from curricula import make_curriculum, waypoints_at_test
 from scene_import.bundle import SceneBundle
 
 from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, Cell, StudySpec, study_dir, transfer_scene
-from .stats import EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
+from .stats import ALPHA, EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
 
 # The paper's 500-episode test results (SPL, success); WP-N row: its range over N, tested with waypoints.
 PAPER = {
@@ -259,7 +259,8 @@ def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
         "Test: the benchmark's held-out episodes, rendered, greedy; mean ± 95% t interval across seeds. "
         "WP-N agents are tested with their N A* waypoints, as in the paper; all others with the final goal "
         "alone. Paired: per-episode SPL (mean over seeds) minus PointNav's on the same episodes, mean "
-        "[bootstrap 95% CI], Wilcoxon signed-rank p. Sample efficiency: training episodes until the running "
+        "[bootstrap 95% CI], Wilcoxon signed-rank p; the verdict is beats / below only where the CI excludes 0 "
+        f"and p < {ALPHA}. Sample efficiency: training episodes until the running "
         f"success over the last 200 final-goal-only training episodes first reaches {EFFICIENCY_THRESHOLD}.",
     ]
     if spec.homes:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+ALPHA = 0.05  # the Wilcoxon test's level, beside the bootstrap CI's
 CI_LEVEL = 0.95
 BOOTSTRAP = 4000
 EFFICIENCY_THRESHOLD = 0.8
@@ -52,11 +53,15 @@ class Paired:
     high: float
     p_value: float
     episodes: int
+    rank_sign: int = 0  # the sign of the signed-rank sum: which way most of the episodes lean
 
     def verdict(self, what: str = "PointNav") -> str:
-        if self.low > 0:
+        """``beats`` / ``below`` only where both tests agree: the bootstrap CI of the mean difference excludes 0,
+        and the Wilcoxon signed-rank test is under ``ALPHA`` with its ranks leaning the same way. A mean moved by a
+        few failed episodes while most episodes tie, or lean the other way, is not called a difference."""
+        if self.p_value < ALPHA and self.low > 0 and self.rank_sign > 0:
             return f"beats {what}"
-        if self.high < 0:
+        if self.p_value < ALPHA and self.high < 0 and self.rank_sign < 0:
             return f"below {what}"
         return f"not distinguishable from {what}"
 
@@ -74,7 +79,9 @@ def paired_difference(a: Sequence[float], b: Sequence[float], seed: int = 0) -> 
     means = d[rng.integers(0, len(d), size=(BOOTSTRAP, len(d)))].mean(axis=1)
     low, high = np.quantile(means, [(1 - CI_LEVEL) / 2, (1 + CI_LEVEL) / 2])
     p = 1.0 if not np.any(d) else float(stats.wilcoxon(d, zero_method="zsplit").pvalue)
-    return Paired(float(d.mean()), float(low), float(high), p, len(d))
+    moved = d[d != 0]
+    rank_sign = int(np.sign(np.sum(np.sign(moved) * stats.rankdata(np.abs(moved))))) if len(moved) else 0
+    return Paired(float(d.mean()), float(low), float(high), p, len(d), rank_sign)
 
 
 def episodes_to_success(
