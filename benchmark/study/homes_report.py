@@ -112,15 +112,17 @@ def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]
     return rows
 
 
-def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "") -> Path:
+def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "", counts: Sequence[int] = ()) -> Path:
     """SPL against the number of training homes, one colour per curriculum: solid on the test homes (never
-    trained in), dashed on the training homes; bars: 95% t interval across seeds."""
+    trained in), dashed on the training homes; bars: 95% t interval across seeds. The x axis shows ``counts``
+    (the study's home counts, finished or not); the curricula sit a little apart so their bars stay apart."""
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     curricula = list(dict.fromkeys(p.curriculum for p in points))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, cur in enumerate(curricula):
         mine = sorted((p for p in points if p.curriculum == cur), key=lambda p: p.homes)
-        x = np.asarray([p.homes for p in mine], dtype=float)
+        dodge = 2.0 ** (0.08 * (k - (len(curricula) - 1) / 2))
+        x = np.asarray([p.homes for p in mine], dtype=float) * dodge
         for attr, style, where in (("test", "-", "test homes"), ("training", "--", "training homes")):
             cis = [getattr(p, attr) for p in mine]
             y = np.asarray([c.mean for c in cis])
@@ -131,12 +133,17 @@ def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "") -> Pat
     if not points:
         ax.text(0.5, 0.5, "no finished run yet", ha="center", va="center", transform=ax.transAxes)
     ax.set_xscale("log", base=2)
+    ticks = sorted(set(counts) | {p.homes for p in points})
+    if ticks:
+        ax.set_xticks(ticks, [str(t) for t in ticks])
+        ax.minorticks_off()
+        ax.set_xlim(ticks[0] / 1.6, ticks[-1] * 1.6)
     ax.set_xlabel("training homes")
     ax.set_ylabel(f"test {PRIMARY.label}")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     if points:
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="lower right")
     ax.set_title(title + "  (solid: homes never trained in; dashed: the training homes)", fontsize=9)
     save_figure(fig, path)
     return Path(path)

@@ -57,7 +57,8 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     navmap = SceneBundle.load(shown, root).navmap if results else None
     out["paths"] = plot_paths(navmap, path_agents(spec, root), folder / "paths.png")
     if spec.homes:
-        out["homes"] = plot_homes(homes_points(grid_results(spec, results)), folder / "homes.png", f"study {spec.name}")
+        points = homes_points(grid_results(spec, results))
+        out["homes"] = plot_homes(points, folder / "homes.png", f"study {spec.name}", spec.homes)
     return out
 
 
