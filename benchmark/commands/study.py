@@ -115,7 +115,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "cell reuses their training and only evaluates, and waits for one being trained (repeatable; the "
         "study's own data root is always looked in)",
     )
-    p.add_argument("--report", action="store_true", help="only rewrite the table and figures from finished runs")
+    p.add_argument(
+        "--report",
+        action="store_true",
+        help="only rewrite the table and figures from finished runs (with --archive: its runs, scenes and "
+        "board entries are restored into the data root first, so give --data-root a scratch folder for a "
+        "report alone)",
+    )
     p.set_defaults(func=handle)
 
 
