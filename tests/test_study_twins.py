@@ -44,6 +44,16 @@ def write_run(root, cell, name: str, finished: bool, **changes) -> os.PathLike:
     return run_dir
 
 
+def record_starts(monkeypatch, path) -> None:
+    """Each run the study starts appends ``NAME TRAINED_BY`` to ``path`` instead of running."""
+    record = "import sys; open(sys.argv[1], 'a').write(sys.argv[2] + ' ' + sys.argv[3] + '\\n')"
+    monkeypatch.setattr(
+        runner,
+        "run_argv",
+        lambda spec, rc, root, device: [sys.executable, "-c", record, str(path), rc.name, str(rc.trained_by)],
+    )
+
+
 def test_a_finished_run_of_the_same_training_tested_elsewhere_is_reused(tmp_path):
     root, other = tmp_path / "study", tmp_path / "other"
     twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=True)
@@ -110,6 +120,27 @@ def test_a_heartbeat_waits_for_its_folder_and_survives_its_removal(tmp_path):
     assert not run_dir.exists() and alive(run_dir) is None
 
 
+def test_a_twin_left_half_trained_is_waited_for_until_nothing_else_is_left(tmp_path, monkeypatch):
+    """Both studies restarted after a session's stop: a cell whose twin was half trained when its study stopped
+    goes behind the cell's other work (the twin's study is likely to resume it), and trains once nothing else is
+    left, so a study whose twin never comes back still finishes."""
+    root, other = tmp_path / "study", tmp_path / "other"
+    twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=False)
+    (twin / "checkpoints" / "model_20.pt").write_bytes(b"partial")
+    old = time.time() - ACTIVE_S - 60
+    for f in (twin / "train.log", twin / "checkpoints" / "model_20.pt"):
+        os.utime(f, (old, old))
+    assert twin_plan(SPEC, new(POINTNAV), [root, other]) == (new(POINTNAV), True)
+    assert twin_plan(SPEC, new(POINTNAV), [root, other], idle=True) == (new(POINTNAV), False)
+    started = tmp_path / "started.txt"
+    record_starts(monkeypatch, started)
+    monkeypatch.setattr(runner, "TWIN_POLL_S", 0.2)
+    monkeypatch.setattr(runner, "POLL_S", 0.05)
+    assert execute_cells(SPEC, [new(POINTNAV), new(SWP10)], root, jobs=1, progress=False, reuse=[other]) == []
+    lines = started.read_text().splitlines()
+    assert lines == [f"{SPEC.run_name(SWP10)} None", f"{SPEC.run_name(POINTNAV)} None"]  # trained, last
+
+
 def test_a_started_cell_whose_twin_finished_drops_its_partial_training_for_the_twins(tmp_path, monkeypatch):
     """A session stopped with a shared cell half trained in both studies: the one reaching it later does not
     train the rest again; a started cell whose twin read other prepared files keeps its own training."""
@@ -148,12 +179,7 @@ def test_a_waiting_cell_runs_after_the_others_once_its_twin_finishes(tmp_path, m
     root, other = tmp_path / "study", tmp_path / "other"
     twin = write_run(other, POINTNAV, "pointnav-elsewhere", finished=False)
     started = tmp_path / "started.txt"
-    record = "import sys; open(sys.argv[1], 'a').write(sys.argv[2] + ' ' + sys.argv[3] + '\\n')"
-    monkeypatch.setattr(
-        runner,
-        "run_argv",
-        lambda spec, rc, root, device: [sys.executable, "-c", record, str(started), rc.name, str(rc.trained_by)],
-    )
+    record_starts(monkeypatch, started)
     monkeypatch.setattr(runner, "TWIN_POLL_S", 0.3)
     monkeypatch.setattr(runner, "POLL_S", 0.05)
     finish = threading.Timer(1.5, lambda: (twin / "metrics.json").write_text("{}"))

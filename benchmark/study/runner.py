@@ -135,9 +135,10 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
     return argv + (["--init", rc.init] if rc.init else [])
 
 
-def twin_plan(spec: StudySpec, rc: RunCell, roots: list[Path]) -> tuple[RunCell, bool]:
-    """A cell as it is to start (``roots[0]``: the study's data root), and whether to wait, its twin being
-    trained now (``.twins``). A new cell whose twin has finished reuses its training (``trained_by``); a started
+def twin_plan(spec: StudySpec, rc: RunCell, roots: list[Path], idle: bool = False) -> tuple[RunCell, bool]:
+    """A cell as it is to start (``roots[0]``: the study's data root), and whether to wait (``.twins``): while
+    its twin is being trained, or while it is left half trained by a stopped study and the study has other cells
+    to run (``idle``: none). A new cell whose twin has finished reuses its training (``trained_by``); a started
     one does too (``restart``) once the twin is checked to train what it trains, else it continues its own."""
     if rc.status not in ("new", "resume") or rc.init or rc.trained_by:
         return rc, False
@@ -145,7 +146,7 @@ def twin_plan(spec: StudySpec, rc: RunCell, roots: list[Path]) -> tuple[RunCell,
     if twin is None:
         return rc, False
     if not twin.finished:
-        return rc, twin.active()
+        return rc, twin.active() or (twin.partial and not idle)
     if rc.status == "resume":
         mine = load_run_config(run_path(roots[0], rc.name) / "config.json")
         try:
@@ -245,7 +246,8 @@ def execute_cells(
             if waiting and time.time() - looked >= TWIN_POLL_S:  # look again for the twins waited for
                 queue, waiting, looked = [*queue, *waiting], [], time.time()
             while queue and len(running) < jobs:
-                cell, wait = twin_plan(spec, queue.pop(0), roots)
+                rc = queue.pop(0)
+                cell, wait = twin_plan(spec, rc, roots, idle=not (queue or running or waiting))
                 if wait:
                     waiting.append(cell)
                     continue

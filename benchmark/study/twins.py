@@ -4,7 +4,8 @@ Two studies that share cells (the same home, curriculum, seed and settings, test
 train each shared policy once. A new cell whose twin has finished becomes ``benchmark run --trained-by TWIN``
 (only the evaluation runs, checked by ``benchmark.run_reuse``). A cell whose twin is being trained, its
 heartbeat beaten (``benchmark.rundir.heartbeat``: training or evaluating), waits for it while the study runs its
-other cells. A twin whose process stopped is not waited for: the cell trains. A twin made by a version without
+other cells. A twin whose process stopped part way (a session's end) is likely to be resumed by its own study, so
+the cell waits behind the others; once nothing else is left to run, it trains. A twin made by a version without
 the heartbeat counts as being trained while its checkpoints or log were written in the last ``ACTIVE_S``.
 
 Twins are looked for in the study's own data root and in each ``--reuse`` data root.
@@ -31,6 +32,11 @@ class Twin:
 
     run_dir: Path
     finished: bool
+
+    @property
+    def partial(self) -> bool:
+        """Whether the unfinished twin has a checkpoint: training that its own study is likely to resume."""
+        return not self.finished and any((self.run_dir / "checkpoints").glob("*.pt"))
 
     def active(self, now: float | None = None) -> bool:
         """Whether a process is working on the unfinished twin: its heartbeat, or for a run without one, its
