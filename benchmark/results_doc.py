@@ -63,6 +63,17 @@ def machine_of(record: dict[str, Any], here: Machine) -> str:
     return f"{here} (not recorded with these results: the machine that ran `benchmark report`)"
 
 
+def machines_line(records: Sequence[dict[str, Any]], here: Machine) -> str:
+    """The machines the runs of one table recorded, each once, and how many runs recorded none (made before
+    ``metrics.json`` held it); with none recorded at all, ``here`` as ``machine_of`` names it."""
+    recorded = sorted({str(Machine.from_dict(r["machine"])) for r in records if isinstance(r.get("machine"), dict)})
+    missing = sum(not isinstance(r.get("machine"), dict) for r in records)
+    if not recorded:
+        return machine_of({}, here)
+    note = f" ({missing} of {len(records)} runs made before runs recorded their machine)" if missing else ""
+    return "; ".join(recorded) + note
+
+
 def run_name_of(init: str | None) -> str:
     """``--init``'s (or ``--trained-by``'s) run name from the path config.json holds (never the path itself)."""
     parts = Path(str(init)).parts
@@ -128,7 +139,7 @@ def run_sections(root: Path, names: Sequence[str] | None, in_studies: set[str], 
     runs_dir = root / "runs"
     found = sorted(p.parent for p in runs_dir.glob("*/metrics.json") if p.parent.name not in in_studies)
     folders = [runs_dir / n for n in names] if names else found
-    rows, figures, machines = [], [], set()
+    rows, figures, records = [], [], []
     for folder in folders:
         if not (folder / "metrics.json").is_file():
             raise ReportError(f"run {folder.name!r} has no metrics.json (not finished?): see `benchmark run --resume`")
@@ -146,12 +157,12 @@ def run_sections(root: Path, names: Sequence[str] | None, in_studies: set[str], 
                 fmt(minutes, 1),
             ]
         )
-        machines.add(machine_of(metrics, here))
+        records.append(metrics)
         figures += [(f"{folder.name}: {cap}", folder / f) for f, cap in RUN_FIGURES if (folder / f).is_file()]
     if not rows:
         return []
     command = "each row's `benchmark run`; tested on the benchmark's held-out episodes"
-    return [Section("Runs", command, "; ".join(sorted(machines)), RUN_HEAD, rows, figures)]
+    return [Section("Runs", command, machines_line(records, here), RUN_HEAD, rows, figures)]
 
 
 def study_command(spec: dict[str, Any]) -> str:
@@ -204,12 +215,10 @@ def study_sections(root: Path, here: Machine) -> tuple[list[Section], set[str]]:
             rows = list(csv.DictReader(fh))
         runs |= {r["run"] for r in rows}
         metrics = [read_json(root / "runs" / r["run"] / "metrics.json") for r in rows]
-        machines = {machine_of(m, here) for m in metrics} if metrics else {machine_of({}, here)}
         figures = [(f"{folder.name}: {cap}", folder / f) for f, cap in STUDY_FIGURES if (folder / f).is_file()]
         title = f"Study {folder.name}"
-        sections.append(
-            Section(title, study_command(spec), "; ".join(sorted(machines)), STUDY_HEAD, study_rows(rows), figures)
-        )
+        machines = machines_line(metrics, here)
+        sections.append(Section(title, study_command(spec), machines, STUDY_HEAD, study_rows(rows), figures))
     return sections, runs
 
 

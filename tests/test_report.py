@@ -14,7 +14,7 @@ from PIL import Image
 from astarnav_core.atomic import write_json
 from benchmark.cli import main as cli_main
 from benchmark.machine import Machine, cpu_model, this_machine
-from benchmark.results_doc import GENERATED, run_command
+from benchmark.results_doc import GENERATED, machines_line, run_command
 from benchmark.study.report import CSV_FIELDS
 from benchmark.study.spec import StudySpec, save_spec
 from benchmark.study.stats import t_interval
@@ -192,6 +192,17 @@ def test_a_run_is_reported_with_the_machine_it_ran_on_not_the_reports(tmp_path):
     assert cli_main(["report", "--data-root", str(root), "--out", str(out)]) == 0
     text = out.read_text()
     assert "Machine: Some Xeon (16 cores), GPU NVIDIA H100\n" in text and "not recorded" not in text
+
+
+def test_runs_with_and_without_a_recorded_machine_name_it_once_and_count_the_rest():
+    here = Machine("Report CPU", 4)
+    xeon = {"machine": Machine("Some Xeon", 16).to_dict()}
+    assert (
+        machines_line([xeon, xeon, {}], here)
+        == "Some Xeon (16 cores), no GPU (1 of 3 runs made before runs recorded their machine)"
+    )
+    assert machines_line([xeon, xeon], here) == "Some Xeon (16 cores), no GPU"
+    assert machines_line([{}], here).startswith("Report CPU (4 cores), no GPU (not recorded")
 
 
 def test_the_machine_is_described_by_its_cpu_model(tmp_path):
