@@ -287,7 +287,7 @@ def test_colmap_folder_without_poses(tmp_path):
     assert_nothing_written(tmp_path)
 
 
-def test_cli_build_list_show_and_errors(tmp_path, capsys):
+def test_cli_build_list_show_and_errors(tmp_path, capsys, monkeypatch):
     from benchmark.cli import main
 
     root = str(tmp_path)
@@ -301,6 +301,15 @@ def test_cli_build_list_show_and_errors(tmp_path, capsys):
     assert main(args) == 0
     for png in (out_png, views):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    monkeypatch.chdir(tmp_path)  # the default map goes to the working folder, never over a file there
+    assert main(["scenes", "show", "pleasant-2", "--views", "only-views.png", "--data-root", root]) == 0
+    assert (tmp_path / "only-views.png").is_file() and not (tmp_path / "pleasant-2-top.png").exists()
+    assert main(["scenes", "show", "pleasant-2", "--data-root", root]) == 0
+    kept = (tmp_path / "pleasant-2-top.png").read_bytes()
+    capsys.readouterr()
+    assert main(["scenes", "show", "pleasant-2", "--data-root", root]) == 2
+    assert "pleasant-2-top.png exists" in capsys.readouterr().err
+    assert (tmp_path / "pleasant-2-top.png").read_bytes() == kept
     assert main(["scenes", "compare", "pleasant-2", "pleasant-2", "--size", "16", "--data-root", root]) == 0
     assert "pleasant-2: RGB mean absolute error 0.0 (0-255)" in capsys.readouterr().out
     assert main(["scenes", "list", "--data-root", root]) == 0

@@ -101,14 +101,17 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     sh = verbs.add_parser("show", parents=[late], help="top-down PNG of a scene's navigable map")
     sh.add_argument("name")
     sh.add_argument(
-        "--out", default=None, type=new_output_file, help="PNG path (default: NAME-top.png in the current folder)"
+        "--out",
+        default=None,
+        type=new_output_file,
+        help="PNG path of the top-down map (default, without --views: NAME-top.png in the current folder)",
     )
     sh.add_argument(
         "--views",
         default=None,
         metavar="PNG",
         type=new_output_file,
-        help="also render RGB and depth views into this PNG",
+        help="render RGB and depth views into this PNG (the map too only with --out)",
     )
     sh.set_defaults(func=cmd_show)
 
@@ -290,9 +293,15 @@ def cmd_show(args: argparse.Namespace) -> int:
     from scene_import.topdown import save_topdown
 
     bundle = SceneBundle.load(args.name, args.data_root)
-    out = Path(args.out or f"{bundle.name}-top.png")
-    title = f"{bundle.name}: {bundle.meta['navigable_area_m2']:.1f} m^2 navigable"
-    print(f"wrote {save_topdown(bundle.navmap, out, title)}")
+    out = args.out
+    if out is None and not args.views:  # the default map, never over a file already there
+        try:
+            out = new_output_file(f"{bundle.name}-top.png")
+        except argparse.ArgumentTypeError as exc:
+            raise AstarNavError(f"{exc} (or give --out)") from None
+    if out is not None:
+        title = f"{bundle.name}: {bundle.meta['navigable_area_m2']:.1f} m^2 navigable"
+        print(f"wrote {save_topdown(bundle.navmap, out, title)}")
     if args.views:
         from scene_import.topdown import save_views
 
