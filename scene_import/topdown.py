@@ -102,9 +102,10 @@ def save_views(
     fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 4.6), dpi=110, squeeze=False)
     for k, ij in enumerate(picks):
         xy = nav.cell_to_world(ij)
-        yaw = open_heading(nav, xy)
         if look_at is not None:
             yaw = float(np.arctan2(*(np.asarray(look_at) - xy)[::-1]))
+        else:
+            yaw = open_heading(nav, xy)
         frame = viewer.view(xy, yaw)
         axes[0, k].imshow(frame.rgb)
         axes[0, k].set_title(f"({xy[0]:.1f}, {xy[1]:.1f}) {np.rad2deg(yaw):.0f} deg", fontsize=7)

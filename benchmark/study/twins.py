@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.policy import latest_checkpoint
 from astarnav_core.errors import AstarNavError
 from benchmark.run_config import RunConfig, load_run_config
 from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
@@ -36,7 +37,7 @@ class Twin:
     @property
     def partial(self) -> bool:
         """Whether the unfinished twin has a checkpoint: training that its own study is likely to resume."""
-        return not self.finished and any((self.run_dir / "checkpoints").glob("*.pt"))
+        return not self.finished and latest_checkpoint(self.run_dir / "checkpoints") is not None
 
     def active(self, now: float | None = None) -> bool:
         """Whether a process is working on the unfinished twin: its heartbeat, or for a run without one, its
