@@ -151,17 +151,27 @@ def home_cache_dir(inputs: RunInputs, home: HomeInputs) -> Path:
     return cache_dir(inputs.vae_file) / home.bundle.name
 
 
+def cache_is_built(folder: Path) -> bool:
+    """Whether a latent cache folder holds a finished table (its ``cache.json`` is written last)."""
+    return (folder / "cache.json").is_file()
+
+
+def report_cache_build(folder: Path, home: str) -> None:
+    """Print what building home ``home``'s cache in ``folder`` measured."""
+    stats = json.loads((folder / "cache.json").read_text())["stats"]
+    tqdm.write(
+        f"home {home}: latent cache built in {stats['build_seconds']:.0f} s "
+        f"({stats['poses']:,} poses, {stats['megabytes']:,.1f} MiB)"
+    )
+
+
 def home_cache(inputs: RunInputs, home: HomeInputs, spec: LatticeSpec, rebuild: bool) -> Any:
     """A home's latent cache, built when missing (or ``rebuild``); a build prints what it measured."""
     folder = home_cache_dir(inputs, home)
-    fresh = rebuild or not (folder / "cache.json").is_file()
+    fresh = rebuild or not cache_is_built(folder)
     cache = open_cache(home.bundle, inputs.vae_file, inputs.encoder, spec, rebuild, folder=folder)
     if fresh:
-        stats = json.loads((folder / "cache.json").read_text())["stats"]
-        tqdm.write(
-            f"home {home.bundle.name}: latent cache built in {stats['build_seconds']:.0f} s "
-            f"({stats['poses']:,} poses, {stats['megabytes']:,.1f} MiB)"
-        )
+        report_cache_build(folder, home.bundle.name)
     return cache
 
 

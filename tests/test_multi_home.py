@@ -21,10 +21,13 @@ from agents.policy import NavVecEnv
 from agents.policy.cached_env import CachedPointNavEnv
 from astarnav_core.errors import AstarNavError
 from benchmark.cli import main as cli_main
+from benchmark.home_cache_pool import build_home_caches, missing_caches
 from benchmark.home_costs import HomeCost, HomesTooLarge, check_fits
 from benchmark.presets import get_preset
 from benchmark.run import run_config
 from benchmark.run_config import RunConfig, load_run_config
+from benchmark.run_homes import prepare_homes
+from benchmark.run_inputs import home_cache_dir
 from benchmark.run_vae import VAEHomesMismatch, homes_difference, prepare_shared_vae, shared_vae_path
 from benchmark.scene_spec import parse_scenes, scenes_label
 from curricula import make_curriculum
@@ -261,3 +264,19 @@ def test_a_two_home_run_keeps_its_homes_and_refuses_a_vae_of_other_homes(two_hom
     shutil.copy(cfg["vae"], other)  # a VAE on the same homes in another order is another VAE
     with pytest.raises(VAEHomesMismatch, match="its homes are in another order .*pass --rebuild"):
         prepare_shared_vae(swapped, root, preset)
+
+
+@pytest.mark.slow
+def test_a_study_builds_the_home_caches_side_by_side_as_a_run_builds_them_one_by_one(two_home_run):
+    root, run_dir = two_home_run
+    cfg, inputs = prepare_homes(load_run_config(run_dir / "config.json"), root)
+    folders = [home_cache_dir(inputs, h) for h in inputs.homes]
+    one_by_one = [np.load(f / "latents.npy") for f in folders]  # built by the run itself
+    assert not missing_caches(inputs) and build_home_caches(cfg, inputs, root, jobs=2) == 0  # nothing to build
+    for f in folders:
+        shutil.rmtree(f)
+    assert [h.bundle.name for h in missing_caches(inputs)] == ["quantico-1", "quantico-2"]
+    assert build_home_caches(cfg, inputs, root, jobs=2) == 2
+    assert not missing_caches(inputs)
+    for f, table in zip(folders, one_by_one, strict=True):  # float16 posteriors; threads may reorder sums
+        np.testing.assert_allclose(np.load(f / "latents.npy").astype(np.float32), table, rtol=1e-2, atol=2e-3)

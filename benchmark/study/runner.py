@@ -180,9 +180,10 @@ def cell_config(spec: StudySpec, cell: Cell) -> RunConfig:
     )
 
 
-def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
+def prepare_shared(spec: StudySpec, root: Path, cell: Cell, jobs: int = 1) -> None:
     """Scenes, episodes, VAE, latent caches, the benchmark's file and the baselines of ``cell``'s homes, once,
-    before runs on them race to build them."""
+    before runs on them race to build them; the caches of several homes ``jobs`` at a time."""
+    from benchmark.home_cache_pool import build_home_caches
     from benchmark.record import record_baselines
     from benchmark.run_homes import prepare_homes
     from benchmark.run_inputs import prepare_inputs, training_cache
@@ -190,6 +191,8 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell) -> None:
     cfg = cell_config(spec, cell)
     cfg, inputs = prepare_homes(cfg, root) if cfg.multi_home else prepare_inputs(cfg, root)
     if cfg.obs == "cached":
+        if inputs.homes:
+            build_home_caches(cfg, inputs, root, jobs)
         training_cache(cfg, inputs)
     bench = cell_benchmark(spec, cell, root)
     if bench is not None:
