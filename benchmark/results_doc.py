@@ -63,15 +63,27 @@ def machine_of(record: dict[str, Any], here: Machine) -> str:
     return f"{here} (not recorded with these results: the machine that ran `benchmark report`)"
 
 
-def machines_line(records: Sequence[dict[str, Any]], here: Machine) -> str:
-    """The machines the runs of one table recorded, each once, and how many runs recorded none (made before
-    ``metrics.json`` held it); with none recorded at all, ``here`` as ``machine_of`` names it."""
+UNRECORDED_RUNS = "runs made before runs recorded their machine"
+UNRECORDED_ENTRIES = "entries with no run of this data root to name their machine (baselines, submitted checkpoints)"
+
+
+def machines_line(records: Sequence[dict[str, Any]], here: Machine, unrecorded: str = UNRECORDED_RUNS) -> str:
+    """The machines the runs of one table recorded, each once, and how many records name none (``unrecorded``
+    says which they are); with none recorded at all, ``here`` as ``machine_of`` names it."""
     recorded = sorted({str(Machine.from_dict(r["machine"])) for r in records if isinstance(r.get("machine"), dict)})
     missing = sum(not isinstance(r.get("machine"), dict) for r in records)
     if not recorded:
         return machine_of({}, here)
-    note = f" ({missing} of {len(records)} runs made before runs recorded their machine)" if missing else ""
+    note = f" ({missing} of {len(records)} {unrecorded})" if missing else ""
     return "; ".join(recorded) + note
+
+
+def entry_record(root: Path, name: str) -> dict[str, Any]:
+    """The ``metrics.json`` of the run of this data root that made leaderboard entry ``name``, else ``{}``."""
+    path = root / "runs" / name / "metrics.json"
+    if Path(name).name != name or not path.is_file():  # a baseline's or a checkpoint's entry: no run folder
+        return {}
+    return read_json(path)
 
 
 def run_name_of(init: str | None) -> str:
@@ -234,7 +246,7 @@ def board_sections(root: Path, here: Machine) -> list[Section]:
     out = []
     for title, entries in groups:
         bench = entries[0].benchmark
-        machine = machine_of({}, here)
+        machine = machines_line([entry_record(root, e.name) for e in entries], here, UNRECORDED_ENTRIES)
         out.append(
             Section(
                 f"Leaderboard: {title}",

@@ -194,6 +194,18 @@ def test_a_run_is_reported_with_the_machine_it_ran_on_not_the_reports(tmp_path):
     assert "Machine: Some Xeon (16 cores), GPU NVIDIA H100\n" in text and "not recorded" not in text
 
 
+def test_a_board_names_the_machines_of_the_runs_that_made_its_entries(tmp_path):
+    root, out = tmp_path / "data", tmp_path / "docs" / "results.md"
+    write_board(root)  # entries policy-a (a run of this root, below) and random (a baseline: no run folder)
+    cfg = {"task": "pointnav", "curriculum": "fwp", "scene": "quantico-0", "seed": 0, "budget": 4096, "preset": "smoke"}
+    gpu = Machine("Some Xeon", 16, "NVIDIA H100").to_dict()
+    write_run(root, "policy-a", cfg, {"spl": 0.8, "success": 1.0, "softspl": 0.8}, figures=False, machine=gpu)
+    assert cli_main(["report", "--data-root", str(root), "--out", str(out)]) == 0
+    board = out.read_text().split("## Leaderboard", 1)[1].split("## ", 1)[0]
+    assert "Machine: Some Xeon (16 cores), GPU NVIDIA H100 (1 of 2 entries with no run of this data root" in board
+    assert str(this_machine()) not in board
+
+
 def test_runs_with_and_without_a_recorded_machine_name_it_once_and_count_the_rest():
     here = Machine("Report CPU", 4)
     xeon = {"machine": Machine("Some Xeon", 16).to_dict()}
