@@ -116,7 +116,27 @@ def record_run(run_dir: Path, cfg: RunConfig, root: Path, episodes: int) -> dict
     out: dict[str, Any] = {"benchmark": bench, "status": outcome.status, "entries": len(rows), "baselines": baselines}
     if outcome.result is not None and outcome.result.ok:  # the one evaluation loop's results, as a run reports them
         out["episodes"], out["trajectories"] = outcome.result.episodes, outcome.result.trajectories
+    elif outcome.status == "duplicate":  # a resumed run whose entry was recorded before it stopped: read it back
+        out.update(entry_episodes(root, bench, outcome.sha256, episodes))
     return out
+
+
+def entry_episodes(root: Path, bench: str, sha256: str, episodes: int) -> dict[str, Any]:
+    """The per-episode results and trajectories of the board's entry of checkpoint ``sha256`` on ``bench``, as its
+    evaluation returned them; ``{}`` when it played another number of episodes than ``episodes`` (of the
+    benchmark's) would give, so that it is not reported as this run's test."""
+    with Store.open(root) as store:
+        entry, info = store.find_submission(sha256, bench), store.benchmark(bench)
+        if entry is None or info is None:
+            return {}
+        rows = store.episodes(entry["id"])
+        if len(rows) != min(episodes, int(info["n_episodes"])):
+            return {}
+        played = [  # the store's idx is the episode's index in the benchmark's file, as the evaluation played them
+            {k: v for k, v in row.items() if k not in ("submission_id", "idx")} | {"episode_index": float(row["idx"])}
+            for row in rows
+        ]
+        return {"episodes": played, "trajectories": store.trajectories(entry["id"])}
 
 
 def submission_name(run_dir: Path, name: str, root: Path) -> str:

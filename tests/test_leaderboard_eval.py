@@ -406,6 +406,10 @@ def test_main_job_after_a_smoke_run_records_policy_and_baselines(root, tmp_path,
     cfg = cpu_run_config("main-run")
     board = record.record_run(run, cfg, root, episodes=2)
     assert board["status"] == "ranked" and not [b for b in board["baselines"] if "not submitted" in b]
+    again = record.record_run(run, cfg, root, episodes=2)  # the run resumed after its entry was recorded
+    assert again["status"] == "duplicate"
+    assert again["episodes"] == board["episodes"] and again["trajectories"] == board["trajectories"]  # read back
+    assert "episodes" not in record.record_run(run, cfg, root, episodes=1)  # another count: not this run's test
     names = {e.name for e in leaderboard(Store.open(root), BENCH.name)}
     assert {"main-run", "random", "oracle-astar", "random-1ep", "oracle-astar-1ep"} <= names
     resumed = policy_run(tmp_path / "resumed")  # the run resumed with a larger budget: a new checkpoint, same name
