@@ -45,6 +45,14 @@ def as_mesh(scene_or_mesh: trimesh.Scene | trimesh.Trimesh) -> trimesh.Trimesh:
     return mesh
 
 
+def build_hint(name: str) -> str:
+    """How to build scene ``name`` when it is a missing home of a registered family (``quantico-3``), else ''."""
+    from .families import family_of  # families builds bundles: imported here, not at the top
+
+    fam = family_of(name)
+    return f"; build it with `benchmark scenes build --family {fam[0]} --seed {fam[1]}`" if fam else ""
+
+
 @dataclass
 class SceneBundle:
     """A loaded scene bundle: its folder, metadata and navmap."""
@@ -80,7 +88,9 @@ class SceneBundle:
         folder = Path(folder)
         if not folder.is_dir():
             known = ", ".join(list_scene_names(folder.parent)) or "none"
-            raise SceneError(f"unknown scene {folder.name!r} (no folder {folder}); known scenes: {known}")
+            raise SceneError(
+                f"unknown scene {folder.name!r} (no folder {folder}); known scenes: {known}{build_hint(folder.name)}"
+            )
         for f in FILES:
             if not (folder / f).is_file():
                 raise SceneError(f"{folder / f}: missing from the scene bundle")

@@ -100,7 +100,10 @@ def test_cli_stats_with_episodes_and_json(root, tmp_path, capsys):
 def test_cli_stats_missing_or_broken_bundle(root, tmp_path, capsys):
     assert main(["scenes", "stats", "nowhere", "--data-root", str(root)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("error: unknown scene 'nowhere'") and "\n" not in err
+    assert err.startswith("error: unknown scene 'nowhere'") and "\n" not in err and "build it" not in err
+    assert main(["scenes", "stats", "gibson-pleasant-4", "--data-root", str(root)]) == 2  # a family's home, not built
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("build it with `benchmark scenes build --family gibson-pleasant --seed 4`") and "\n" not in err
     broken = tmp_path / "scenes" / "broken"
     broken.mkdir(parents=True)
     for f in ("scene.json", "mesh.glb", "navmap.npz"):
