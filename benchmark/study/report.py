@@ -167,17 +167,22 @@ def episode_means(runs: Sequence[RunResult], metric: str) -> np.ndarray | None:
     return np.mean(np.asarray(lists, dtype=np.float64), axis=0)
 
 
-TABLE_HEAD = (
-    "curriculum",
-    "tested with",
-    "seeds",
-    *(m.label for m in SHOWN),
-    f"train episodes to success {EFFICIENCY_THRESHOLD}",
-    f"{PRIMARY.label} vs PointNav (paired)",
-    "verdict",
-    "paper SPL",
-    "paper success",
-)
+def table_head(against: str = "PointNav") -> tuple[str, ...]:
+    """The grid's table head; ``against``: what the paired column compares with (the transfer's: scratch)."""
+    return (
+        "curriculum",
+        "tested with",
+        "seeds",
+        *(m.label for m in SHOWN),
+        f"train episodes to success {EFFICIENCY_THRESHOLD}",
+        f"{PRIMARY.label} vs {against} (paired)",
+        "verdict",
+        "paper SPL",
+        "paper success",
+    )
+
+
+TABLE_HEAD = table_head()
 
 
 def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = False) -> list[list[str]]:
@@ -292,7 +297,7 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
             "TL-SWP fine-tunes the best "
             f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
             "policy, at the same budget; TL-SWP's paired column compares it with scratch on the same episodes.",
-            markdown_table(TABLE_HEAD, table_rows(spec, results, transfer=True)),
+            markdown_table(table_head("scratch"), table_rows(spec, results, transfer=True)),
         ]
     md = "\n\n".join(parts) + "\n"
     out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
