@@ -303,12 +303,13 @@ def assert_archive_continues_the_study(
     assert cli_main(["study", "tiny", "--archive", str(archive), "--data-root", str(root2)]) == 0  # no settings
     out = capsys.readouterr().out
     assert "0 to resume, 0 to start" in out and out.count("restored run ") == len(names)
+    assert out.count("restored baseline entry ") == 2  # random and the A* oracle: the board's headroom
     for n in names:
         a, b = (portable(json.loads((r / "runs" / n / "metrics.json").read_text()), r) for r in (root, root2))
         assert a == b, n
         assert (root2 / "runs" / n / "history.csv").read_bytes() == (root / "runs" / n / "history.csv").read_bytes()
     old, new = _board(root), _board(root2)
-    assert {n: old[n] for n in names} == {n: new[n] for n in names}
+    assert set(names) < set(old) and old == new  # the runs' entries and the baselines beside them
     table = (root / "studies/tiny/table.md").read_text().replace(str(root), str(root2))
     assert (root2 / "studies/tiny/table.md").read_text() == table
     root3 = root2.with_name("report-only")  # --report restores first: never an empty table over the archive's

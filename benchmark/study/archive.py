@@ -11,6 +11,7 @@ stopped, and the study's report as it stands:
     DIR/runs/<run>/config.json, metrics.json, history.csv, manifest.json
     DIR/runs/<run>/board.json.gz        its leaderboard entry: the evaluator's per-episode results and paths
     DIR/runs/<run>/checkpoints/...      only for a row a transfer run starts from (TL-SWP's SWP-10)
+    DIR/baselines/<bench>-<name>.json.gz the random and A* oracle entries on the study's benchmarks (headroom)
 
 Paths under the data root are written as ``${DATA_ROOT}/...``, and a run whose training another data root's run
 did (``trained_by``) names that run alone, so the archive names no machine. On a new data
@@ -40,6 +41,7 @@ RUN_JSON = ("config.json", "metrics.json", "manifest.json")
 RUN_FILES = ("history.csv",)
 REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png", "homes.png")
 BOARD_FILE = "board.json.gz"
+BASELINE_DIR = "baselines"
 
 
 def _map_strings(obj: Any, fn: Callable[[str], str]) -> Any:
@@ -115,27 +117,61 @@ def _shared_vaes(spec: StudySpec, root: Path) -> list[Path]:
     return [shared_vae_path(root, get_preset(spec.preset), homes) for homes in sets]
 
 
+def exported_entry(store: Any, sub: dict[str, Any]) -> dict[str, Any]:
+    """A store's entry ``sub`` as a pending result (``leaderboard.pending``): what ``restore_entry`` records."""
+    from agents.results import EvalResult
+    from leaderboard.pending import FinishedEvaluation
+
+    result = EvalResult(
+        episodes=store.episodes(sub["id"]),
+        trajectories=store.trajectories(sub["id"]),
+        seconds=float(sub["eval_seconds"]),
+    )
+    return FinishedEvaluation(
+        sub["name"],
+        sub["checkpoint_sha256"],
+        sub["benchmark"],
+        sub["episodes_sha256"],
+        sub["manifest"],
+        result,
+        source=sub.get("source"),
+    ).to_dict()
+
+
 def board_entry(run_dir: Path, bench: str, root: Path) -> dict[str, Any] | None:
     """The run's leaderboard entry on ``bench`` as a pending result (``leaderboard.pending``), or None."""
-    from agents.results import EvalResult
     from leaderboard import Store
-    from leaderboard.pending import FinishedEvaluation
 
     manifest = json.loads((run_dir / "manifest.json").read_text())
     sha = sha256_file(run_dir / manifest["checkpoint"])
     with Store.open(root) as store:
         sub = store.find_submission(sha, bench)
-        if sub is None:
-            return None
-        result = EvalResult(
-            episodes=store.episodes(sub["id"]),
-            trajectories=store.trajectories(sub["id"]),
-            seconds=float(sub["eval_seconds"]),
-        )
-    done = FinishedEvaluation(
-        sub["name"], sha, bench, sub["episodes_sha256"], sub["manifest"], result, source=sub.get("source")
-    )
-    return done.to_dict()
+        return None if sub is None else exported_entry(store, sub)
+
+
+def _write_entry(path: Path, entry: dict[str, Any], root: Path) -> None:
+    with atomic_file(path, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as fh:
+        fh.write(json.dumps(portable(entry, root)).encode())
+
+
+def save_baselines(archive: Path, spec: StudySpec, root: Path) -> None:
+    """Keep the random and A* oracle entries on the study's benchmarks (``baselines/<benchmark>-<name>.json.gz``),
+    so that a restored board shows each benchmark's headroom as the study's own did."""
+    from leaderboard import Store
+    from leaderboard.privileged import BASELINES
+    from leaderboard.store import default_db_path
+
+    benches = {b for c in [*spec.cells(), *spec.transfer_cells()] if (b := cell_benchmark(spec, c, root))}
+    if not benches or not default_db_path(root).is_file():
+        return
+    kinds = set(BASELINES)
+    with Store.open(root) as store:
+        for sub in store.submissions():
+            if sub["benchmark"] in benches and sub["manifest"].get("agent_kind") in kinds:
+                dest = archive / BASELINE_DIR / f"{sub['benchmark']}-{sub['name']}.json.gz"
+                if not dest.is_file():
+                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    _write_entry(dest, exported_entry(store, sub), root)
 
 
 def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
@@ -156,8 +192,7 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
         bench = cell_benchmark(spec, cell, root)
         entry = board_entry(run_dir, bench, root) if bench else None
         if entry is not None:
-            with gzip.open(tmp / BOARD_FILE, "wt") as fh:
-                json.dump(portable(entry, root), fh)
+            _write_entry(tmp / BOARD_FILE, entry, root)
         if cell.label in {c.init_from for c in spec.transfer_cells()}:
             ckpt = json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
             (tmp / ckpt).parent.mkdir(parents=True, exist_ok=True)
@@ -188,6 +223,7 @@ def save_all(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) 
     """After a finished run: the inputs, the finished ``cells`` not archived yet (a finished run does not
     change; a restored one has no checkpoint to hash) and the report."""
     save_inputs(archive, spec, root)
+    save_baselines(archive, spec, root)
     for cell in cells:
         name = spec.run_name(cell)
         if (run_path(root, name) / "metrics.json").is_file() and not (
@@ -240,11 +276,11 @@ def restore_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> str |
                 shutil.copy2(item, tmp / rel)
     line = f"restored run {name}"
     if (src / BOARD_FILE).is_file():
-        line += f" ({restore_entry(src / BOARD_FILE, cell, root)})"
+        line += f" ({restore_entry(src / BOARD_FILE, root)})"
     return line
 
 
-def restore_entry(path: Path, cell: Cell, root: Path) -> str:
+def restore_entry(path: Path, root: Path) -> str:
     """Record an archived leaderboard entry in the data root's store, on its benchmark (pinned first)."""
     from leaderboard import Store
     from leaderboard.benchmarks import prepare_benchmark
@@ -262,6 +298,10 @@ def restore_entry(path: Path, cell: Cell, root: Path) -> str:
 def restore(archive: Path, spec: StudySpec, root: Path) -> list[str]:
     """Everything the archive holds that the data root lacks: VAEs, then runs with their entries."""
     lines = restore_inputs(archive, spec, root)
+    for path in sorted((archive / BASELINE_DIR).glob("*.json.gz")):
+        status = restore_entry(path, root)
+        if status == "ranked":
+            lines.append(f"restored baseline entry {path.name.removesuffix('.json.gz')}")
     for cell in [*spec.cells(), *spec.transfer_cells()]:
         line = restore_run(archive, spec, root, cell)
         if line:
