@@ -338,3 +338,34 @@ def test_a_study_on_cuda_is_refused_without_a_gpu_and_spreads_its_runs_over_the_
     for status in ("new", "resume"):
         argv = run_argv(spec, RunCell(spec.cells()[0], "r", status), tmp_path, "cuda")
         assert argv[argv.index("--device") + 1] == "cuda"
+
+
+def test_an_archived_baseline_the_board_cannot_take_is_named_and_the_boards_own_stays(tmp_path, monkeypatch):
+    from benchmark.study.archive import BASELINE_DIR, exported_entry, restore_baselines, write_entry
+    from leaderboard import Store, benchmarks
+    from leaderboard.schema import METRICS
+
+    rows = [{"episode_id": str(i), **dict.fromkeys(METRICS, 0.25)} for i in range(2)]
+
+    def board(root: Path, sha: str | None) -> Store:
+        store = Store.open(root)
+        store.register_benchmark("bench-v1", "quantico-0", "episodes.json.gz", "e" * 64, 2, {"max_steps": 500})
+        if sha:
+            store.add_submission("random", sha, "bench-v1", "e" * 64, {"agent_kind": "random"}, rows, 1.0)
+        return store
+
+    archive = tmp_path / "kept" / BASELINE_DIR / "bench-v1-random.json.gz"
+    with board(tmp_path / "study", "a" * 64) as store:
+        write_entry(archive, exported_entry(store, store.submissions()[0]), tmp_path / "study")
+    monkeypatch.setattr(benchmarks, "prepare_benchmark", lambda *a, **k: None)  # the episode file is not made here
+    board(tmp_path / "fresh", None).close()
+    assert restore_baselines(archive.parents[1], tmp_path / "fresh") == ["restored baseline entry bench-v1-random"]
+    assert restore_baselines(archive.parents[1], tmp_path / "fresh") == []  # already there: nothing to say
+    with Store.open(tmp_path / "fresh") as store:
+        assert [(s["name"], s["checkpoint_sha256"]) for s in store.submissions()] == [("random", "a" * 64)]
+        assert [e["spl"] for e in store.episodes(store.submissions()[0]["id"])] == [0.25, 0.25]
+    board(tmp_path / "other", "b" * 64).close()  # its own random entry, another version
+    (line,) = restore_baselines(archive.parents[1], tmp_path / "other")
+    assert line.startswith("baseline entry bench-v1-random not restored: ")
+    with Store.open(tmp_path / "other") as store:
+        assert [s["checkpoint_sha256"] for s in store.submissions()] == ["b" * 64]

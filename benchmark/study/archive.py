@@ -32,6 +32,7 @@ from typing import Any
 from astarnav_core.atomic import atomic_dir, atomic_file, check_output_dir, mark_folder, write_json
 from astarnav_core.errors import OutputRefused
 from benchmark.rundir import run_path
+from leaderboard.errors import LeaderboardError
 from scene_import.pins import sha256_file
 
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
@@ -149,7 +150,8 @@ def board_entry(run_dir: Path, bench: str, root: Path) -> dict[str, Any] | None:
         return None if sub is None else exported_entry(store, sub)
 
 
-def _write_entry(path: Path, entry: dict[str, Any], root: Path) -> None:
+def write_entry(path: Path, entry: dict[str, Any], root: Path) -> None:
+    """An exported entry, gzipped JSON with the data root's paths made portable, written atomically."""
     with atomic_file(path, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as fh:
         fh.write(json.dumps(portable(entry, root)).encode())
 
@@ -171,7 +173,7 @@ def save_baselines(archive: Path, spec: StudySpec, root: Path) -> None:
                 dest = archive / BASELINE_DIR / f"{sub['benchmark']}-{sub['name']}.json.gz"
                 if not dest.is_file():
                     dest.parent.mkdir(parents=True, exist_ok=True)
-                    _write_entry(dest, exported_entry(store, sub), root)
+                    write_entry(dest, exported_entry(store, sub), root)
 
 
 def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
@@ -192,7 +194,7 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
         bench = cell_benchmark(spec, cell, root)
         entry = board_entry(run_dir, bench, root) if bench else None
         if entry is not None:
-            _write_entry(tmp / BOARD_FILE, entry, root)
+            write_entry(tmp / BOARD_FILE, entry, root)
         if cell.label in {c.init_from for c in spec.transfer_cells()}:
             ckpt = json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
             (tmp / ckpt).parent.mkdir(parents=True, exist_ok=True)
@@ -295,13 +297,24 @@ def restore_entry(path: Path, root: Path) -> str:
         return record_evaluation(store, done).status
 
 
+def restore_baselines(archive: Path, root: Path) -> list[str]:
+    """The archived baseline entries onto the data root's board; one the board cannot take is named, not fatal."""
+    lines = []
+    for path in sorted((archive / BASELINE_DIR).glob("*.json.gz")):
+        label = path.name.removesuffix(".json.gz")
+        try:
+            status = restore_entry(path, root)
+        except LeaderboardError as exc:  # e.g. the data root ranks another version of that baseline: its own stays
+            lines.append(f"baseline entry {label} not restored: {exc}")
+            continue
+        if status == "ranked":
+            lines.append(f"restored baseline entry {label}")
+    return lines
+
+
 def restore(archive: Path, spec: StudySpec, root: Path) -> list[str]:
     """Everything the archive holds that the data root lacks: VAEs, then runs with their entries."""
-    lines = restore_inputs(archive, spec, root)
-    for path in sorted((archive / BASELINE_DIR).glob("*.json.gz")):
-        status = restore_entry(path, root)
-        if status == "ranked":
-            lines.append(f"restored baseline entry {path.name.removesuffix('.json.gz')}")
+    lines = restore_inputs(archive, spec, root) + restore_baselines(archive, root)
     for cell in [*spec.cells(), *spec.transfer_cells()]:
         line = restore_run(archive, spec, root, cell)
         if line:
