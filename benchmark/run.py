@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from agents.policy import distributed, latest_checkpoint
 from agents.policy.distributed import World
@@ -39,6 +40,7 @@ from benchmark.run_reuse import adopt_training, resolve_trained_by
 from benchmark.run_train import train
 from benchmark.rundir import check_free, discard_unstarted, heartbeat, run_path
 from benchmark.scene_spec import check_homes_exist, parse_scenes, scenes_label
+from benchmark.schedule import unfinished_warning
 from curricula import curriculum_names, curriculum_spec
 from curricula.errors import CurriculumError
 from scene_import.render_device import require_render_device
@@ -373,6 +375,9 @@ def _run(run_dir: Path, cfg: RunConfig, root: Path, options: RunOptions, w: Worl
     distributed.shutdown()  # training is the only collective part: rank 0 evaluates alone
     if not w.main:
         return {"rank": w.rank, "run_dir": str(run_dir)}
+    unfinished = unfinished_warning(inputs.curriculum, trained.curriculum)
+    if unfinished:
+        tqdm.write(f"warning: {unfinished}")
     evaluation = evaluate_run(run_dir, cfg, inputs, trained, root)
     seconds = {
         "prepare": t_prep - options.clock_start,

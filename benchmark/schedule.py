@@ -57,6 +57,21 @@ def plan_schedule(curriculum: Any, budget: int, steps_per_episode: float) -> Sch
     return SchedulePlan(episodes, curriculum.schedule(), final_from, share)
 
 
+def unfinished_warning(curriculum: Any, reached: dict[str, Any]) -> str | None:
+    """After training: why the test asks for what the run never trained on, when its curriculum (anything with
+    ``final_stage()``) ended before its final stage; ``reached`` is the curriculum's ``stage_info()`` at the end."""
+    final = curriculum.final_stage()
+    stage = reached.get("stage")
+    if final is None or not isinstance(stage, int) or stage >= final:
+        return None
+    return (
+        f"the budget ended at stage {stage} of {final} of {reached.get('curriculum')} after "
+        f"{reached.get('episodes', 0):,} training episodes: the policy never trained on the final goal alone, which "
+        "the test asks for (episodes here were longer than the preset's schedule assumes); raise --budget or lower "
+        "the preset's curriculum_scale"
+    )
+
+
 def format_minutes(m: float) -> str:
     """Minutes as people read them: ``12 min``, ``3.1 h``, ``8.2 days``."""
     if m < 10:

@@ -313,6 +313,7 @@ def test_a_policy_fine_tuned_on_another_home_reads_the_source_vae_fine_tuned_the
     from benchmark.presets import get_preset
     from benchmark.run_vae import prepare_vae, run_vae_path, source_vae
     from scene_import import build_procedural
+    from scene_import.bundle import sha256_file
 
     preset = get_preset("smoke")
     source_home = build_procedural("quantico", 0, data_root=tmp_path)
@@ -332,5 +333,6 @@ def test_a_policy_fine_tuned_on_another_home_reads_the_source_vae_fine_tuned_the
     path, encoder = prepare_vae(new_home, preset, source_vae(init))
     assert path == new_home.path / "vae" / "smoke-from-quantico-0.safetensors"
     _, cfg, info = read_vae_checkpoint(path)
-    assert info["init"] == str(source) and info["scene"] == "pleasant-0"
+    assert info["init"] == "quantico-0/vae/" + source.name and info["scene"] == "pleasant-0"  # no machine's path
+    assert info["init_sha256"] == sha256_file(source)
     assert cfg.scene_sha256 == new_home.sha256 and not vae_path(new_home, preset.vae_name).exists()

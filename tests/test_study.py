@@ -172,6 +172,28 @@ def test_curricula_name_their_final_stage_and_waypoints_at_test():
     assert [waypoints_at_test(c) for c in ("pointnav", "wp4", "swp10", "fwp", "wp10")] == [0, 4, 0, 0, 10]
 
 
+def test_a_run_whose_budget_ended_before_the_goal_alone_is_warned_and_named_in_the_report(tmp_path):
+    from benchmark.schedule import unfinished_warning
+    from benchmark.study.report import RunResult, unfinished_note
+
+    free = np.ones((40, 40), dtype=bool)
+    navmap = NavMap(free=free, origin=(0.0, 0.0), resolution=0.1, floor_z=0.0, obstacles=~free)
+    swp10, wp4 = make_curriculum("swp10", navmap), make_curriculum("wp4", navmap)
+    short = {"curriculum": "swp10", "stage": 5, "episodes": 16674}
+    assert "stage 5 of 6 of swp10 after 16,674 training episodes" in unfinished_warning(swp10, short)
+    assert unfinished_warning(swp10, short | {"stage": 6}) is None  # it reached the goal alone
+    assert unfinished_warning(wp4, short) is None  # WP-N never gives the goal alone: nothing to finish
+    spec = resolve_spec("s4", tmp_path, "pointnav,swp10", "1", "smoke")
+    cell = spec.cells()[1]
+
+    def result(stage: int) -> RunResult:
+        return RunResult(cell, "run-a", tmp_path, {"train": {"curriculum": short | {"stage": stage}}}, final_stage=6)
+
+    (note,) = unfinished_note([result(5)])
+    assert note.startswith("**Curriculum not finished:** run-a (stage 5 of 6 after 16,674 episodes).")
+    assert unfinished_note([result(6)]) == []
+
+
 def _study_argv(root: Path) -> list[str]:
     return [
         "study",

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from scene_import.bundle import SceneBundle
+from scene_import.bundle import SceneBundle, sha256_file
 from scene_import.sapien_scene import MAX_DEPTH
 
 from .checkpoint import load_model, save_checkpoint, vae_path
@@ -106,8 +106,17 @@ def train_vae(
     cfg = cfg.replace(scene_sha256=bundle.sha256)
     views = load_views(bundle, cfg.width) if views is None else views
     out = Path(out) if out is not None else vae_path(bundle, cfg.preset, cfg.nz)
-    info = {"scene": bundle.name, "views": len(views), "init": str(init) if init else None}
+    info = {"scene": bundle.name, "views": len(views)} | source_info(init)
     return fit_vae(cfg, views, out, bundle.name, f"scene {bundle.name!r}", info, init, progress)
+
+
+def source_info(init: str | Path | None) -> dict[str, str | None]:
+    """What a fine-tuned VAE's checkpoint records of the VAE it started from: its file under the scenes
+    (``SCENE/vae/FILE``, never a machine's path) and its sha256."""
+    if not init:
+        return {"init": None}
+    path = Path(init)
+    return {"init": "/".join(path.parts[-3:]), "init_sha256": sha256_file(path)}
 
 
 def train_vae_on_homes(bundles: list[SceneBundle], cfg: VAEConfig, out: Path, progress: bool = True) -> TrainResult:

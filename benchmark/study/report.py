@@ -240,6 +240,30 @@ def _int_ci(ci: MeanCI) -> str:
     return f"{ci.mean:,.0f}" if ci.n == 1 else f"{ci.mean:,.0f} ± {ci.half:,.0f}"
 
 
+def unfinished_curricula(results: Sequence[RunResult]) -> list[str]:
+    """The runs whose curriculum never reached its final stage (the goal alone) within the budget, each with the
+    stage and episode count it ended at: their test asks for a task they never trained on."""
+    out = []
+    for r in results:
+        cur = r.metrics.get("train", {}).get("curriculum") or {}
+        if r.final_stage is not None and isinstance(cur.get("stage"), int) and cur["stage"] < r.final_stage:
+            out.append(f"{r.run} (stage {cur['stage']} of {r.final_stage} after {cur.get('episodes', 0):,} episodes)")
+    return out
+
+
+def unfinished_note(results: Sequence[RunResult]) -> list[str]:
+    """The report's paragraph on ``unfinished_curricula``, or nothing."""
+    runs = unfinished_curricula(results)
+    if not runs:
+        return []
+    return [
+        "**Curriculum not finished:** "
+        + "; ".join(runs)
+        + ". The budget ended before these runs' schedule gave the final goal alone (episodes are longer in a "
+        "larger home, so fewer fit in the budget), so they were tested on a task they never trained on."
+    ]
+
+
 def markdown_table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -299,6 +323,7 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
             "policy, at the same budget; TL-SWP's paired column compares it with scratch on the same episodes.",
             markdown_table(table_head("scratch"), table_rows(spec, results, transfer=True)),
         ]
+    parts += unfinished_note(results)
     md = "\n\n".join(parts) + "\n"
     out = {"results": folder / "results.csv", "table": folder / "table.md", "html": folder / "index.html"}
     for key, text in (("results", buf.getvalue()), ("table", md), ("html", study_page(spec, results, head, rows))):
