@@ -64,7 +64,7 @@ def machine_of(record: dict[str, Any], here: Machine) -> str:
 
 
 UNRECORDED_RUNS = "runs made before runs recorded their machine"
-UNRECORDED_ENTRIES = "entries with no run of this data root to name their machine (baselines, submitted checkpoints)"
+UNRECORDED_ENTRIES = "entries with no run of this data root to name their machine: baselines, submitted checkpoints"
 
 
 def machines_line(records: Sequence[dict[str, Any]], here: Machine, unrecorded: str = UNRECORDED_RUNS) -> str:
