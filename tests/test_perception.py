@@ -186,7 +186,9 @@ def test_fine_tune_from_checkpoint(home, trained, tmp_path):
         home, cfg, views=views, init=result.checkpoint, out=tmp_path / "tuned.safetensors", progress=False
     )
     assert tuned.losses[0] < 0.5 * result.losses[0]  # starts where the other run ended, not from scratch
-    assert read_vae_checkpoint(tuned.checkpoint)[2]["init"] == str(result.checkpoint)
+    info = read_vae_checkpoint(tuned.checkpoint)[2]
+    assert info["init"] == "/".join(result.checkpoint.parts[-3:])  # SCENE/vae/FILE: no machine's path
+    assert info["init_sha256"] == sha256_file(result.checkpoint)
 
 
 def test_nan_loss_keeps_last_checkpoint(home, trained, tmp_path):
