@@ -12,12 +12,17 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from agents.perception import TwinEncoder
 from agents.perception.latent_cache import open_cache
 from agents.perception.lattice import LatticeSpec
-from agents.policy.inputs import get_input_profile
 from benchmark.run_config import RunConfig
-from benchmark.run_inputs import HomeInputs, RunInputs, cache_is_built, home_cache_dir, report_cache_build
+from benchmark.run_inputs import (
+    HomeInputs,
+    RunInputs,
+    cache_is_built,
+    home_cache_dir,
+    report_cache_build,
+    run_encoder,
+)
 from scene_import import SceneBundle
 
 
@@ -33,12 +38,12 @@ def _share_cores(workers: int) -> None:
     torch.set_num_threads(max(1, (os.cpu_count() or 1) // workers))
 
 
-def _build_one(scene: str, root: str, vae_file: str, profile: str, use_mu: bool | None, spacing: float, folder: str):
+def _build_one(cfg: RunConfig, root: Path, vae_file: Path, scene: str, folder: Path) -> None:
     """(In a child process.) Build home ``scene``'s cache in ``folder`` and say what it measured."""
-    bundle = SceneBundle.load(scene, Path(root))
-    encoder = get_input_profile(profile).encoder(TwinEncoder.load(Path(vae_file), use_mu=use_mu))
-    open_cache(bundle, Path(vae_file), encoder, LatticeSpec(spacing), folder=Path(folder))
-    report_cache_build(Path(folder), scene)
+    bundle = SceneBundle.load(scene, root)
+    spec = LatticeSpec(float(cfg.preset.lattice_spacing))
+    open_cache(bundle, vae_file, run_encoder(cfg, vae_file), spec, folder=folder)
+    report_cache_build(folder, scene)
 
 
 def build_home_caches(cfg: RunConfig, inputs: RunInputs, root: Path, jobs: int) -> int:
@@ -49,11 +54,12 @@ def build_home_caches(cfg: RunConfig, inputs: RunInputs, root: Path, jobs: int) 
     workers = min(jobs, len(todo))
     if workers < 2:
         return 0
-    args = (str(root), str(inputs.vae_file), cfg.inputs, cfg.preset.policy_use_mu, float(cfg.preset.lattice_spacing))
     # spawn, not fork: a child must not inherit the parent's renderer or torch thread pools
     spawn = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=spawn, initializer=_share_cores, initargs=(workers,)) as pool:
-        futures = [pool.submit(_build_one, h.bundle.name, *args, str(home_cache_dir(inputs, h))) for h in todo]
+        futures = [
+            pool.submit(_build_one, cfg, root, inputs.vae_file, h.bundle.name, home_cache_dir(inputs, h)) for h in todo
+        ]
         for future in futures:
             future.result()  # a failed build raises here, naming its home's files
     return len(todo)

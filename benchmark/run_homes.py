@@ -17,7 +17,15 @@ from agents.policy.inputs import get_input_profile
 from astarnav_core.errors import AstarNavError
 from benchmark.home_costs import HomeCost, available_memory, check_fits, home_cost
 from benchmark.run_config import RunConfig
-from benchmark.run_inputs import HomeInputs, Planner, RunInputs, prepare_home_episodes, prepare_scene, run_curriculum
+from benchmark.run_inputs import (
+    HomeInputs,
+    Planner,
+    RunInputs,
+    cache_is_built,
+    prepare_home_episodes,
+    prepare_scene,
+    run_curriculum,
+)
 from benchmark.run_vae import prepare_shared_vae, shared_vae_path
 from curricula.homes import HomeCurricula
 from scene_import import SceneBundle
@@ -54,7 +62,7 @@ def home_costs(cfg: RunConfig, bundles: list[SceneBundle], root: Path, rebuild: 
             preset.train_episodes,
             n,
             len(bundles),
-            cache_built=vae.is_file() and not rebuild and (cache_dir(vae) / b.name / "cache.json").is_file(),
+            cache_built=vae.is_file() and not rebuild and cache_is_built(cache_dir(vae) / b.name),
         )
         for b, n in zip(bundles, counts, strict=True)
     ]

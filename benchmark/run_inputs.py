@@ -126,9 +126,14 @@ def load_inputs(cfg: RunConfig, root: Path) -> RunInputs:
             f"(sha256 {bundle.sha256[:12]}, the run's {str(cfg.scene_sha256)[:12]})"
         )
     vae_file = Path(str(cfg.vae))
-    encoder = get_input_profile(cfg.inputs).encoder(TwinEncoder.load(vae_file, use_mu=cfg.preset.policy_use_mu))
+    encoder = run_encoder(cfg, vae_file)
     train, test = Path(str(cfg.train_episodes)), Path(str(cfg.test_episodes))
     return RunInputs(bundle, run_curriculum(cfg, bundle), train, test, vae_file, encoder)
+
+
+def run_encoder(cfg: RunConfig, vae_file: Path) -> TwinEncoder:
+    """The run's frozen VAE read back from ``vae_file``: sampled z or its mean, as the run's inputs say."""
+    return get_input_profile(cfg.inputs).encoder(TwinEncoder.load(vae_file, use_mu=cfg.preset.policy_use_mu))
 
 
 def training_cache(

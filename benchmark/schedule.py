@@ -57,13 +57,19 @@ def plan_schedule(curriculum: Any, budget: int, steps_per_episode: float) -> Sch
     return SchedulePlan(episodes, curriculum.schedule(), final_from, share)
 
 
+def short_of_final(reached: dict[str, Any], final: int | None) -> bool:
+    """Whether a curriculum that ended at ``reached`` (its ``stage_info()``) never got to its ``final`` stage."""
+    stage = reached.get("stage")
+    return final is not None and isinstance(stage, int) and stage < final
+
+
 def unfinished_warning(curriculum: Any, reached: dict[str, Any]) -> str | None:
     """After training: why the test asks for what the run never trained on, when its curriculum (anything with
     ``final_stage()``) ended before its final stage; ``reached`` is the curriculum's ``stage_info()`` at the end."""
     final = curriculum.final_stage()
-    stage = reached.get("stage")
-    if final is None or not isinstance(stage, int) or stage >= final:
+    if not short_of_final(reached, final):
         return None
+    stage = reached["stage"]
     return (
         f"the budget ended at stage {stage} of {final} of {reached.get('curriculum')} after "
         f"{reached.get('episodes', 0):,} training episodes: the policy never trained on the final goal alone, which "

@@ -21,6 +21,7 @@ from agents.policy.history import read_history
 from astarnav_core.atomic import atomic_file
 from astarnav_core.metric_spec import ranked_specs, shown_specs
 from benchmark.rundir import run_path
+from benchmark.schedule import short_of_final
 from curricula import make_curriculum, waypoints_at_test
 from scene_import.bundle import SceneBundle
 
@@ -246,7 +247,7 @@ def unfinished_curricula(results: Sequence[RunResult]) -> list[str]:
     out = []
     for r in results:
         cur = r.metrics.get("train", {}).get("curriculum") or {}
-        if r.final_stage is not None and isinstance(cur.get("stage"), int) and cur["stage"] < r.final_stage:
+        if short_of_final(cur, r.final_stage):
             out.append(f"{r.run} (stage {cur['stage']} of {r.final_stage} after {cur.get('episodes', 0):,} episodes)")
     return out
 
