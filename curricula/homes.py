@@ -56,3 +56,7 @@ class HomeCurricula:
 
     def stage(self) -> int:
         return self.homes[0].stage()
+
+    def final_stage(self) -> int | None:
+        """The shared schedule's stage of the final goal alone (every home's is the same)."""
+        return self.homes[0].final_stage()

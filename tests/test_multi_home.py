@@ -210,6 +210,7 @@ def test_the_curriculum_counts_the_episodes_of_every_home(home):
     assert all(n >= 4 for n in vec.home_episodes)  # both homes trained
     assert [c.episodes for c in curricula] == [vec.total_episodes] * 2  # one schedule over all homes
     assert shared.stage_info()["stage"] == curricula[1].stage() > 0
+    assert shared.final_stage() == curricula[0].final_stage() == 6  # what the end-of-training check reads
     state = vec.training_state()
     assert state["home_episodes"] == vec.home_episodes and state["curriculum"]["homes"] == 2
     fresh = [make_curriculum("swp10", bundle.navmap, scale=0.0001) for _ in range(2)]
