@@ -87,10 +87,10 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
     with pytest.raises(StudyError, match="--transfer fine-tunes the best swp10 run"):
         resolve_spec("s1", tmp_path, transfer=True)
     tl = resolve_spec("s3", tmp_path, "pointnav,swp10", "2", "smoke", transfer=True)
-    from benchmark.study.report import table_rows
+    from benchmark.study.report import table_rows, transfer_against_pointnav
 
     rows = table_rows(tl, [], transfer=True)  # no run finished yet: the rows still read, with the paper's TL
-    assert [(r[0], r[-2]) for r in rows] == [("tl-swp10", "0.87"), ("scratch-swp10", "-")]
+    assert [(r[0], r[-2]) for r in rows] == [("tl-swp10", "0.87"), ("scratch-swp10", "-"), ("scratch-pointnav", "-")]
     from benchmark.study.report import RunResult
 
     def finished(cell, spl):  # a finished transfer run with these per-episode SPLs
@@ -98,13 +98,22 @@ def test_a_study_folder_of_other_settings_is_refused_naming_the_setting(tmp_path
         test = {k: float(np.mean([e[k] for e in eps])) for k in ("spl", "success", "softspl")}
         return RunResult(cell, cell.label, tmp_path, {"test": test, "test_episodes": eps})
 
-    tl_cell, scratch_cell = tl.transfer_cells()
-    rows = table_rows(tl, [finished(tl_cell, [0.9] * 40), finished(scratch_cell, [0.5, 0.7] * 20)], transfer=True)
+    tl_cell, scratch_cell, plain_cell = tl.transfer_cells()
+    runs = [finished(tl_cell, [0.9] * 40), finished(scratch_cell, [0.5, 0.7] * 20)]
+    rows = table_rows(tl, runs, transfer=True)
     assert rows[1][7] == "reference" and rows[0][7].startswith("+0.300 [") and rows[0][8] == "beats scratch"
-    assert [(c.label, c.task, c.scene, c.init_from) for c in tl.transfer_cells()] == [
-        ("tl-swp10", "pointnav_tl", "pleasant-0", "swp10"),
-        ("scratch-swp10", "pointnav", "pleasant-0", None),
+    assert rows[2][7] == "-"  # plain PointNav from scratch has not finished: nothing to pair
+    assert transfer_against_pointnav(tl, runs) == []
+    runs.append(finished(plain_cell, [1.0] * 40))
+    assert table_rows(tl, runs, transfer=True)[2][7].startswith("+0.400 [")  # scratch-pointnav vs scratch-swp10
+    (line,) = transfer_against_pointnav(tl, runs)
+    assert line.startswith("tl-swp10 against scratch-pointnav (paired): -0.100 [") and "below scratch-pointnav" in line
+    assert [(c.label, c.task, c.curriculum, c.scene, c.init_from) for c in tl.transfer_cells()] == [
+        ("tl-swp10", "pointnav_tl", "swp10", "pleasant-0", "swp10"),
+        ("scratch-swp10", "pointnav", "swp10", "pleasant-0", None),
+        ("scratch-pointnav", "pointnav", "pointnav", "pleasant-0", None),
     ]
+    assert tl.run_name(plain_cell) == "pointnav-pointnav-pleasant-0-smoke-s0"  # benchmark run's own default name
 
 
 def test_a_study_on_the_gibson_scale_home_transfers_to_its_benchmarks_other_home(tmp_path):
@@ -113,6 +122,7 @@ def test_a_study_on_the_gibson_scale_home_transfers_to_its_benchmarks_other_home
     assert v2.run_name(v2.cells()[0]) == "pointnav-pointnav-gibson-quantico-0-smoke-s0"
     assert [(c.task, c.scene) for c in v2.transfer_cells()] == [
         ("pointnav_tl", "gibson-pleasant-0"),
+        ("pointnav", "gibson-pleasant-0"),
         ("pointnav", "gibson-pleasant-0"),
     ]
     save_spec(v2, tmp_path)

@@ -136,11 +136,13 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
         ("tl-swp10 x1", "pointnav_tl", "quantico-5", "swp10 x1"),
         ("tl-swp10 x4", "pointnav_tl", "quantico-5", "swp10 x4"),
         ("scratch-swp10", "pointnav", "quantico-5", None),
+        ("scratch-pointnav", "pointnav", "quantico-5", None),
     ]
     assert [spec.run_name(c) for c in cells] == [  # tested in their own home, not on --benchmark
         "pointnav_tl-swp10-quantico-5-smoke-s0-from-x1",
         "pointnav_tl-swp10-quantico-5-smoke-s0-from-x4",
         "pointnav-swp10-quantico-5-smoke-s0",
+        "pointnav-pointnav-quantico-5-smoke-s0",
     ]
     argv = run_argv(spec, RunCell(cells[1], spec.run_name(cells[1]), "new", init="src"), tmp_path)
     assert "--benchmark" not in argv and argv[argv.index("--init") + 1] == "src"
@@ -155,7 +157,7 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
     scratch.final_stage = 1  # a scratch run that never reached its curriculum's final stage has no final SPL
     assert {r[0]: r[6] for r in transfer_rows(spec, [tl1, tl4, scratch])} == dict.fromkeys(
         (c.label for c in cells), "-"
-    )
+    )  # scratch-pointnav has not finished: its row reads "-" throughout
     for run in (tl1, tl4, scratch):
         run.final_stage = 0
     rows = {r[0]: r for r in transfer_rows(spec, [tl1, tl4, scratch])}
@@ -187,7 +189,7 @@ def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benc
     assert cli_main(["study", "gen", "--archive", str(archive), "--data-root", str(other)]) == 0
     out = capsys.readouterr().out
     assert "restored VAE smoke-quantico-1-2.safetensors" in out and "2 finished, 0 to resume, 0 to start" in out
-    assert "3 finished, 0 to resume, 0 to start" in out  # the transfer runs too
+    assert "4 finished, 0 to resume, 0 to start" in out  # the transfer runs too
     tl2 = json.loads((root / "runs" / "pointnav_tl-swp10-quantico-3-smoke-s0-from-x2" / "config.json").read_text())
     assert tl2["init"].startswith(str(run_two / "checkpoints"))
     assert tl2["vae"].endswith("quantico-3/vae/smoke-from-smoke-quantico-1-2.safetensors")

@@ -90,8 +90,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         const=True,
         default=None,
         help="also TL-SWP: fine-tune the best swp10 run on the other home of the scene's benchmark "
-        "(quantico-0: pleasant-0; gibson-quantico-0: gibson-pleasant-0), against swp10 from scratch there "
-        "at the same budget (both tested on that home's benchmark)",
+        "(quantico-0: pleasant-0; gibson-quantico-0: gibson-pleasant-0), against swp10 and plain pointnav "
+        "from scratch there at the same budget (all tested on that home's benchmark)",
     )
     p.add_argument(
         "--device",

@@ -179,10 +179,11 @@ def episodes_to_level(run: RunResult, level: float | None) -> int | None:
 
 
 def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
-    """TL-SWP from each home count's best SWP-10 run and SWP-10 from scratch, in the home none trained in."""
+    """TL-SWP from each home count's best SWP-10 run, SWP-10 and plain PointNav from scratch, in the home none
+    trained in; each paired with SWP-10 from scratch."""
     cells = spec.transfer_cells()
     by = {c.label: [r for r in results if r.cell == c] for c in cells}
-    scratch = cells[-1].label
+    scratch = spec.transfer_reference()
     level = final_level(by[scratch][0]) if by[scratch] else None
     rows = []
     for cell in cells:
@@ -211,7 +212,8 @@ def transfer_section(spec: StudySpec, results: Sequence[RunResult]) -> list[str]
     text = (
         f"Transfer to {there}, a home no run above trained in (its own test episodes): TL-SWP fine-tunes the "
         f"best {TRANSFER_CURRICULUM} run (by test SPL) of the smallest and of the largest home count; scratch "
-        f"trains {TRANSFER_CURRICULUM} there from a random policy; all at the same budget, seed "
+        f"trains {TRANSFER_CURRICULUM} there from a random policy, scratch-pointnav plain PointNav; all at the same "
+        "budget, seed "
         f"{spec.seeds[0]}. Training episodes to scratch's final SPL: the first training episode at which the "
         f"running SPL over {EFFICIENCY_WINDOW} final-goal episodes reaches scratch's over its last "
         f"{EFFICIENCY_WINDOW}."

@@ -194,8 +194,8 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
     grid = [r for r in results if r.cell.scene == spec.scene]
     by = by_row(results)
     if transfer:
-        tl, scratch = (c.label for c in spec.transfer_cells())
-        paired, reference, against = transfer_comparison(by, tl, scratch), scratch, "scratch"
+        reference, against = spec.transfer_reference(), "scratch"
+        paired = transfer_comparison(by, [c.label for c in spec.transfer_cells()], reference)
     else:
         paired, reference, against = comparisons(grid), BASELINE_CURRICULUM, "PointNav"
     rows = []
@@ -226,13 +226,26 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
     return rows
 
 
-def transfer_comparison(by: dict[str, list[RunResult]], tl: str, scratch: str) -> dict[str, Paired]:
-    """TL-SWP against SWP-10 from scratch on the same test episodes of the other home (when both finished)."""
-    mine = episode_means(by.get(tl, []), PRIMARY.name)
-    ref = episode_means(by.get(scratch, []), PRIMARY.name)
-    if mine is None or ref is None or len(mine) != len(ref):
-        return {}
-    return {tl: paired_difference(mine, ref)}
+def transfer_comparison(by: dict[str, list[RunResult]], rows: Sequence[str], reference: str) -> dict[str, Paired]:
+    """Each of ``rows`` (but ``reference``) against ``reference`` on the same test episodes of the other home, where
+    both finished."""
+    ref = episode_means(by.get(reference, []), PRIMARY.name)
+    out = {}
+    for row in rows:
+        mine = episode_means(by.get(row, []), PRIMARY.name)
+        if row != reference and mine is not None and ref is not None and len(mine) == len(ref):
+            out[row] = paired_difference(mine, ref)
+    return out
+
+
+def transfer_against_pointnav(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
+    """A line for each TL-SWP row against plain PointNav from scratch in the same home (when both finished): the
+    comparison that a curriculum cut short by the budget does not flatter."""
+    by = by_row(results)
+    plain = f"scratch-{BASELINE_CURRICULUM}"
+    tls = [c.label for c in spec.transfer_cells() if c.init_from]
+    paired = transfer_comparison(by, [*tls, plain], plain)
+    return [f"{tl} against {plain} (paired): {paired[tl]}, {paired[tl].verdict(plain)}." for tl in tls if tl in paired]
 
 
 def _int_ci(ci: MeanCI) -> str:
@@ -321,8 +334,10 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
             f"Transfer to {transfer_scene(spec.task, spec.scene)} (its benchmark's held-out episodes): "
             "TL-SWP fine-tunes the best "
             f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
-            "policy, at the same budget; TL-SWP's paired column compares it with scratch on the same episodes.",
+            "policy, and scratch-pointnav plain PointNav, at the same budget; the paired column compares each row "
+            f"with scratch-{TRANSFER_CURRICULUM} on the same episodes.",
             markdown_table(table_head("scratch"), table_rows(spec, results, transfer=True)),
+            *transfer_against_pointnav(spec, results),
         ]
     parts += unfinished_note(results)
     md = "\n\n".join(parts) + "\n"

@@ -136,8 +136,10 @@ class StudySpec:
         ]
 
     def transfer_cells(self) -> list[Cell]:
-        """``--transfer``: TL-SWP (fine-tune the best SWP-10 run on the other home) and SWP-10 from scratch there,
-        at the same budget, first seed; both tested on the transfer benchmark. Run after the grid.
+        """``--transfer``: TL-SWP (fine-tune the best SWP-10 run on the other home), SWP-10 from scratch there (the
+        paper's comparison) and plain PointNav from scratch there (the fair reference: no schedule to outrun when
+        the budget buys fewer episodes in a larger home), at the same budget, first seed; all tested on the
+        transfer benchmark. Run after the grid.
 
         With ``homes``: the other home is the family's next seed after the largest set's (a home no run trained
         in, tested on its own test episodes), and TL-SWP starts once from the smallest and once from the largest
@@ -156,8 +158,15 @@ class StudySpec:
             Cell(row, "pointnav_tl", TRANSFER_CURRICULUM, there, seed, init_from=src, transfer=True)
             for row, src in sources.items()
         ]
-        scratch = Cell(f"scratch-{TRANSFER_CURRICULUM}", "pointnav", TRANSFER_CURRICULUM, there, seed, transfer=True)
-        return [*fine_tunes, scratch]
+        scratch = [
+            Cell(f"scratch-{c}", "pointnav", c, there, seed, transfer=True)
+            for c in (TRANSFER_CURRICULUM, BASELINE_CURRICULUM)
+        ]
+        return [*fine_tunes, *scratch]
+
+    def transfer_reference(self) -> str:
+        """The transfer row every TL-SWP row is paired with: SWP-10 from scratch in the same home (the paper's)."""
+        return f"scratch-{TRANSFER_CURRICULUM}"
 
     def tested_on(self, cell: Cell) -> str:
         """``--benchmark`` for a grid cell ("" for a transfer cell, tested in its own home, and without one)."""
