@@ -22,6 +22,7 @@ from astarnav_core.atomic import atomic_dir, atomic_file
 from astarnav_core.errors import AstarNavError, OutputRefused
 from benchmark.machine import Machine, this_machine
 from benchmark.presets import EXPERIMENT_PRESETS
+from benchmark.rundir import run_seconds
 from benchmark.scene_spec import scenes_option
 from benchmark.study.report import markdown_table
 from benchmark.study.spec import DEFAULT_SCENE as DEFAULT_STUDY_SCENE
@@ -158,7 +159,7 @@ def run_sections(root: Path, names: Sequence[str] | None, in_studies: set[str], 
         metrics, cfg = read_json(folder / "metrics.json"), read_json(folder / "config.json")
         test, train = metrics.get("test", {}), metrics.get("train", {})
         board = metrics.get("leaderboard") or {}
-        minutes = metrics.get("seconds", {}).get("total", math.nan) / 60
+        minutes = run_seconds(folder, metrics) / 60
         rows.append(
             [
                 f"`{run_command(cfg)}`",

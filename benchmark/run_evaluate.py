@@ -40,9 +40,11 @@ def evaluate_in_process(
     root: Path,
     home: HomeInputs | None = None,
     episodes: int | None = None,
+    agent_type: type[PolicyAgent] = PolicyAgent,
 ) -> EvalResult:
     """Greedy episodes of the run's own test file (``home``'s, of a multi-home run), WP-N agents with their A*
-    waypoints: the first ``episodes`` of it (default: the preset's test episodes)."""
+    waypoints: the first ``episodes`` of it (default: the preset's test episodes). ``agent_type``: another way
+    to play the saved policy (``bench/sampled_actions.py``'s sampled actions)."""
     preset = cfg.preset
     bundle, test_path = (home.bundle, home.test_path) if home is not None else (inputs.bundle, inputs.test_path)
     waypoints = waypoints_at_test(cfg.curriculum)
@@ -52,7 +54,7 @@ def evaluate_in_process(
     )
     n_test = min(episodes or preset.test_episodes, len(eval_env.episodes))
     # the saved policy, read as the leaderboard reads it: the same agent whichever evaluates it
-    agent = PolicyAgent.from_checkpoint(checkpoint, inputs.encoder)
+    agent = agent_type.from_checkpoint(checkpoint, inputs.encoder)
     result = evaluate(eval_env, agent, n_test, seed=cfg.seed, keep_trajectories=TRAJECTORIES)
     eval_env.close()
     return result

@@ -5,6 +5,7 @@ a process is working on the run (training or evaluating) to a study that would r
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import threading
@@ -104,3 +105,20 @@ def heartbeat(run_dir: Path, every_s: float = HEARTBEAT_S) -> Iterator[None]:
         thread.join()
         with contextlib.suppress(OSError):
             os.utime(path, (0, 0))
+
+
+def run_seconds(run_dir: Path, metrics: dict) -> float:
+    """A finished run's wall time over every session: ``metrics.json``'s ``seconds.total`` counts the last
+    session alone, so the earlier sessions' preparing and training is added (the manifest's ``wall_time_s``
+    counts every session's from its start to its last checkpoint, the last session's ``prepare`` and ``train``
+    among them). A run reusing another's training (``trained_by``) adds none of it."""
+    seconds = metrics.get("seconds", {})
+    total = float(seconds.get("total", float("nan")))
+    try:
+        if json.loads((run_dir / "config.json").read_text()).get("trained_by"):
+            return total
+        wall = float(json.loads((run_dir / "manifest.json").read_text())["wall_time_s"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return total
+    this_session = float(seconds.get("prepare", 0.0)) + float(seconds.get("train", 0.0))
+    return total + max(0.0, wall - this_session)

@@ -17,7 +17,7 @@ from benchmark.presets import EPISODE_STEPS, EXPERIMENT_PRESETS, get_preset
 from benchmark.run import resolve_init, run_config
 from benchmark.run_config import CONFIG_VERSION, RunConfig, RunConfigError, load_run_config, migrate_v1
 from benchmark.run_train import rl_train_cfg
-from benchmark.rundir import run_path
+from benchmark.rundir import run_path, run_seconds
 from tasks.lifecycle import MAX_EPISODE_STEPS
 
 # `benchmark run --task pointnav --curriculum swp10` as the dict-config code resolved it (its config.json before
@@ -198,6 +198,18 @@ def test_the_run_folder_has_one_path_and_one_name_check(tmp_path):
             run_path(tmp_path, bad)
     with pytest.raises(AstarNavError, match="neither a checkpoint file nor a run"):
         resolve_init("../../etc", tmp_path)
+
+
+def test_a_resumed_runs_wall_time_counts_the_training_of_every_session(tmp_path):
+    metrics = {"seconds": {"prepare": 20.0, "train": 2.0, "eval": 400.0, "total": 422.0}}  # the last session's
+    assert run_seconds(tmp_path, metrics) == 422.0  # no manifest: the last session is all there is to count
+    (tmp_path / "config.json").write_text(json.dumps({"trained_by": None}))
+    (tmp_path / "manifest.json").write_text(json.dumps({"wall_time_s": 22.0}))  # no earlier session
+    assert run_seconds(tmp_path, metrics) == 422.0
+    (tmp_path / "manifest.json").write_text(json.dumps({"wall_time_s": 1622.0}))  # 1600 s in earlier sessions
+    assert run_seconds(tmp_path, metrics) == 422.0 + 1600.0
+    (tmp_path / "config.json").write_text(json.dumps({"trained_by": "/data/runs/twin"}))
+    assert run_seconds(tmp_path, metrics) == 422.0  # a reused run's training is its twin's, not counted again
 
 
 def test_presets_are_frozen_all_the_way_down():

@@ -20,7 +20,7 @@ import numpy as np
 from agents.policy.history import read_history
 from astarnav_core.atomic import atomic_file
 from astarnav_core.metric_spec import ranked_specs, shown_specs
-from benchmark.rundir import run_path
+from benchmark.rundir import run_path, run_seconds
 from benchmark.schedule import short_of_final
 from curricula import make_curriculum, waypoints_at_test
 from scene_import.bundle import SceneBundle
@@ -99,7 +99,7 @@ class RunResult:
             train.get("steps", ""),
             train.get("episodes", ""),
             "" if self.episodes_to is None else self.episodes_to,
-            f"{self.metrics.get('seconds', {}).get('total', float('nan')) / 60:.1f}",
+            f"{run_seconds(self.run_dir, self.metrics) / 60:.1f}",
         ]
 
 
@@ -286,7 +286,7 @@ def markdown_table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
     """The study's settings and totals, one line each (the table's preamble)."""
-    wall = sum(r.metrics.get("seconds", {}).get("total", 0.0) for r in results) / 3600
+    wall = sum(run_seconds(r.run_dir, r.metrics) for r in results) / 3600
     where = spec.scene
     if spec.homes:
         counts = ", ".join(map(str, spec.homes))
