@@ -14,6 +14,7 @@ curves, history, manifest, leaderboard entry and metrics. The budget counts the 
 from __future__ import annotations
 
 import contextlib
+import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -182,7 +183,6 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
     label = scenes_label(scenes)
     name = args.name or f"{opts['task']}-{opts['curriculum']}-{label}-{opts['preset']}-s{opts['seed']}{inputs}"
     run_dir = run_path(root, name)
-    check_free(run_dir, name)
     cfg = RunConfig(
         name=name,
         task=opts["task"],
@@ -200,10 +200,27 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
         benchmark=check_test_benchmark(getattr(args, "benchmark", None), opts["env_id"], root),
         trained_by=str(resolve_trained_by(args.trained_by, root)) if getattr(args, "trained_by", None) else None,
     )
+    if continues(run_dir, cfg, getattr(args, "obs", None) is None):
+        tqdm.write(f"run {name} exists with these settings: continuing it (as --resume {name} does)")
+        args.resume = name
+        return run_config(args, root)
+    check_free(run_dir, name)
     check_cached_env(cfg.obs, cfg.env_id)
     if cfg.multi_home:
         check_multi_home(cfg, getattr(args, "nproc", None))
     return run_dir, cfg
+
+
+def continues(run_dir: Path, cfg: RunConfig, obs_chosen: bool) -> bool:
+    """Whether ``run_dir`` holds the run that ``cfg`` asks for, so that the same command run again (the README's
+    main job, say) continues or reports it instead of refusing the name; any other folder is refused."""
+    path = run_dir / "config.json"
+    if run_dir.is_symlink() or not path.is_file():
+        return False
+    try:
+        return cfg.same_run(load_run_config(path), obs_chosen)
+    except AstarNavError:  # a config this version cannot read: refused below as any taken name is
+        return False
 
 
 def run_scenes(args: Any, task: str, root: Path) -> tuple[str, ...]:
@@ -320,6 +337,9 @@ def execute(args: Any) -> dict[str, Any]:
 
     if not w.distributed:
         run_dir, cfg = claim()
+        done = finished_metrics(run_dir, cfg) if args.resume else None
+        if done is not None:
+            return done
         with discard_unstarted(run_dir), heartbeat(run_dir):
             return _run(run_dir, cfg, root, options, w)
     distributed.init(options.device)
@@ -330,6 +350,20 @@ def execute(args: Any) -> dict[str, Any]:
                 return _run(run_dir, cfg, root, options, w)
     finally:
         distributed.shutdown()
+
+
+def finished_metrics(run_dir: Path, cfg: RunConfig) -> dict[str, Any] | None:
+    """A resumed run with nothing left to do: its ``metrics.json``, when it was tested after training to the
+    budget (a larger ``--budget`` trains it further instead). Nothing is calibrated, evaluated or rewritten."""
+    try:
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+        steps = int(metrics["train"]["steps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if steps < cfg.budget or "test" not in metrics:
+        return None
+    tqdm.write(f"run {cfg.name} is finished: its result, from its metrics.json (a larger --budget trains it on)")
+    return metrics | {"run_dir": str(run_dir)}
 
 
 def _prepare(

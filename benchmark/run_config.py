@@ -117,6 +117,20 @@ class RunConfig:
             "benchmark": self.benchmark,
         }
 
+    def same_run(self, saved: RunConfig, obs_chosen: bool = False) -> bool:
+        """Whether ``saved`` (a run folder's config) is the run this new config asks for: every setting the
+        command decides (the process count aside; the observation mode too when ``obs_chosen``: a new run's
+        preparation picks it)."""
+
+        def decided(cfg: RunConfig) -> dict[str, Any]:
+            out = cfg.settings() | {"preset": cfg.preset.to_dict(), "init": cfg.init, "trained_by": cfg.trained_by}
+            out.pop("nproc")
+            if obs_chosen:
+                out.pop("obs")
+            return out
+
+        return self.minutes is None and decided(self) == decided(saved)
+
     @property
     def multi_home(self) -> bool:
         """Whether the run trains in more than one home."""

@@ -1,6 +1,7 @@
 """Projections from the machine at hand: a real calibration chooses the cache or rendering by cost, ``--minutes``
 buys a budget that fits, and a real smoke run's projection lands within 25 % of its measured wall time; a run
-resumed after its training finished reports the iterations a fresh one does, and projects no training."""
+resumed after its training finished reports the iterations a fresh one does, and projects no training; the same
+command run again reports the finished run."""
 
 from __future__ import annotations
 
@@ -90,6 +91,16 @@ def test_a_smoke_runs_projection_is_within_a_quarter_of_its_wall_time(smoke_run,
 def test_a_run_resumed_after_training_reports_the_iterations_of_a_fresh_one(smoke_run, capsys):
     root, _, fresh = smoke_run
     assert fresh["train"]["iterations"] == 8  # 2048 steps of 8 envs x 32 steps
+    metrics = root / "runs" / "p1" / "metrics.json"
+    before = metrics.read_bytes()
+    argv = ["run", "--preset", "smoke", "--scene", "quantico-1", "--name", "p1", "--data-root", str(root)]
+    assert cli_main(argv) == 0  # the same command again: the finished run's result, nothing run or rewritten
+    out = capsys.readouterr()
+    assert "exists with these settings: continuing it" in out.out and "p1 is finished" in out.out, out
+    assert f"test SPL {fresh['test']['spl']:.3f}" in out.out and metrics.read_bytes() == before
+    assert cli_main([*argv, "--seed", "1"]) != 0  # other settings: the name is taken
+    assert "exists: pass --resume p1 to continue it, or --name NEW" in capsys.readouterr().err
+    metrics.unlink()  # killed after training, before its test: resumed, it is tested again
     assert cli_main(["run", "--resume", "p1", "--data-root", str(root)]) == 0
     resumed = json.loads((root / "runs" / "p1" / "metrics.json").read_text())
     assert resumed["train"]["iterations"] == fresh["train"]["iterations"]
