@@ -221,6 +221,9 @@ PAPER_SCHEDULE = replace(CPU, name="paper-schedule", budget=15_000_000, curricul
 EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {p.name: p for p in (SMOKE, CPU, PAPER, PAPER_SCHEDULE)}
 
 
+PRESET_OPTIONS = ("lattice_spacing", "curriculum_scale")  # preset numbers `benchmark run` and `study` options set
+
+
 def get_preset(name: str) -> ExperimentPreset:
     """Preset ``name``; unknown names list the valid ones."""
     if name not in EXPERIMENT_PRESETS:

@@ -21,7 +21,7 @@ from agents.policy.inputs import DEFAULT_PROFILE
 from astarnav_core.atomic import atomic_dir, atomic_file
 from astarnav_core.errors import AstarNavError, OutputRefused
 from benchmark.machine import Machine, this_machine
-from benchmark.presets import EXPERIMENT_PRESETS
+from benchmark.presets import EXPERIMENT_PRESETS, PRESET_OPTIONS
 from benchmark.rundir import run_seconds
 from benchmark.scene_spec import scenes_option
 from benchmark.study.report import markdown_table
@@ -124,10 +124,13 @@ def run_command(cfg: dict[str, Any]) -> str:
         words.append(f"--benchmark {cfg['benchmark']}")
     if cfg.get("trained_by"):
         words.append(f"--trained-by {run_name_of(cfg['trained_by'])}")
-    spacing = preset.get("lattice_spacing")
-    if spacing is not None and preset.get("name") in EXPERIMENT_PRESETS:
-        if float(spacing) != EXPERIMENT_PRESETS[preset["name"]].lattice_spacing:
-            words.append(f"--lattice-spacing {float(spacing):g}")
+    own = EXPERIMENT_PRESETS.get(preset.get("name", ""))
+    for key in PRESET_OPTIONS if own is not None else ():
+        value = preset.get(key)
+        if key == "curriculum_scale" and cfg.get("minutes") is not None:
+            continue  # --minutes scaled it with the budget it chose
+        if value is not None and float(value) != getattr(own, key):
+            words.append(f"--{key.replace('_', '-')} {float(value):g}")
     return " ".join(words)
 
 
@@ -191,8 +194,7 @@ def study_command(spec: dict[str, Any]) -> str:
         words.append(f"--homes {','.join(map(str, spec['homes']))}")
     if spec.get("benchmark"):
         words.append(f"--benchmark {spec['benchmark']}")
-    if spec.get("lattice_spacing"):
-        words.append(f"--lattice-spacing {float(spec['lattice_spacing']):g}")
+    words += [f"--{k.replace('_', '-')} {float(spec[k]):g}" for k in PRESET_OPTIONS if spec.get(k)]
     return " ".join(words + (["--transfer"] if spec.get("transfer") else [])) + "`"
 
 

@@ -30,7 +30,7 @@ from agents.policy.inputs import DEFAULT_PROFILE
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import data_root, writable_data_root
 from benchmark.launch import check_nproc, check_world, in_job
-from benchmark.presets import get_preset
+from benchmark.presets import PRESET_OPTIONS, get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, TASKS, RunConfig, check_seed, load_run_config
 from benchmark.run_evaluate import evaluate_run
 from benchmark.run_homes import prepare_homes
@@ -133,12 +133,13 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
             f"--resume {args.resume}: --rebuild trains again the VAE whose latents the run's policy reads; "
             "start a new run with --name"
         )
-    spacing = getattr(args, "lattice_spacing", None)
-    if spacing is not None and spacing != cfg.preset.lattice_spacing:
-        raise AstarNavError(
-            f"--resume {args.resume}: --lattice-spacing {spacing} contradicts the run's "
-            f"{cfg.preset.lattice_spacing} (its config.json); drop --lattice-spacing"
-        )
+    for key in PRESET_OPTIONS:
+        given, value = getattr(args, key, None), getattr(cfg.preset, key)
+        if given is not None and given != value:
+            flag = "--" + key.replace("_", "-")
+            raise AstarNavError(
+                f"--resume {args.resume}: {flag} {given} contradicts the run's {value} (its config.json); drop {flag}"
+            )
     if getattr(args, "trained_by", None) and str(resolve_trained_by(args.trained_by, root)) != cfg.trained_by:
         raise AstarNavError(
             f"--resume {args.resume}: --trained-by {args.trained_by} contradicts the run's "
@@ -173,8 +174,9 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
     opts = {k: v if (v := getattr(args, k, None)) is not None else d for k, d in RUN_DEFAULTS.items()}
     check_task(opts["task"], opts["curriculum"], opts["env_id"])
     preset = get_preset(opts["preset"])
-    if getattr(args, "lattice_spacing", None) is not None:
-        preset = replace(preset, lattice_spacing=float(args.lattice_spacing))
+    if getattr(args, "minutes", None) is not None and getattr(args, "curriculum_scale", None) is not None:
+        raise AstarNavError("--minutes scales the curriculum with the budget it chooses: give --curriculum-scale or it")
+    preset = replace(preset, **{k: float(v) for k in PRESET_OPTIONS if (v := getattr(args, k, None)) is not None})
     scenes = run_scenes(args, opts["task"], root)
     scene = scenes[0]
     if opts["task"] == "pointnav_tl" and not args.init:

@@ -12,6 +12,8 @@ from typing import Any
 
 from astarnav_core.errors import AstarNavError
 
+FINAL_AT = 0.6  # the share of a run's episodes after which a suggested scale gives the goal alone (cpu: 0.58)
+
 
 class BudgetTooSmall(AstarNavError):
     """The budget cannot reach the curriculum's final stage (raised only when asked to be strict)."""
@@ -25,6 +27,7 @@ class SchedulePlan:
     stages: list[tuple[str, int | None]]
     final_from: int | None
     final_share: float | None
+    scale: float = 1.0
 
     def lines(self, budget: int) -> list[str]:
         out = [f"budget {budget:,} env steps ~ {self.episodes:,} training episodes"]
@@ -44,9 +47,24 @@ class SchedulePlan:
         if self.final_from >= self.episodes:
             return (
                 f"the budget ends before the curriculum reaches plain PointNav (episode {self.final_from:,}, "
-                f"budget ~{self.episodes:,} episodes): raise --budget or lower the preset's curriculum_scale"
+                f"budget ~{self.episodes:,} episodes): raise --budget, or "
+                f"{scale_advice(self.scale, self.episodes, self.final_from)}"
             )
         return None
+
+
+def suggested_scale(scale: float, episodes: int, final_from: int, at: float = FINAL_AT) -> float:
+    """The curriculum scale at which a schedule now giving the goal alone from episode ``final_from`` gives it
+    from the ``at`` share of ``episodes`` (two significant digits)."""
+    return float(f"{scale * at * max(1, episodes) / max(1, final_from):.2g}")
+
+
+def scale_advice(scale: float, episodes: int, final_from: int) -> str:
+    """What to pass so that ``episodes`` training episodes reach the goal alone (``FINAL_AT`` of the way in)."""
+    return (
+        f"--curriculum-scale {suggested_scale(scale, episodes, final_from):g} (now {scale:g}) to give the goal alone "
+        f"from {100 * FINAL_AT:.0f}% of ~{episodes:,} episodes"
+    )
 
 
 def plan_schedule(curriculum: Any, budget: int, steps_per_episode: float) -> SchedulePlan:
@@ -54,7 +72,7 @@ def plan_schedule(curriculum: Any, budget: int, steps_per_episode: float) -> Sch
     episodes = int(budget / max(1.0, float(steps_per_episode)))
     final_from = curriculum.final_goal_from()
     share = None if final_from is None else max(0.0, 1.0 - final_from / max(1, episodes))
-    return SchedulePlan(episodes, curriculum.schedule(), final_from, share)
+    return SchedulePlan(episodes, curriculum.schedule(), final_from, share, float(curriculum.scale))
 
 
 def short_of_final(reached: dict[str, Any], final: int | None) -> bool:
@@ -69,12 +87,12 @@ def unfinished_warning(curriculum: Any, reached: dict[str, Any]) -> str | None:
     final = curriculum.final_stage()
     if not short_of_final(reached, final):
         return None
-    stage = reached["stage"]
+    stage, episodes = reached["stage"], int(reached.get("episodes", 0))
     return (
         f"the budget ended at stage {stage} of {final} of {reached.get('curriculum')} after "
-        f"{reached.get('episodes', 0):,} training episodes: the policy never trained on the final goal alone, which "
-        "the test asks for (episodes here were longer than the preset's schedule assumes); raise --budget or lower "
-        "the preset's curriculum_scale"
+        f"{episodes:,} training episodes: the policy never trained on the final goal alone, which "
+        "the test asks for (episodes here were longer than the preset's schedule assumes); raise --budget, or "
+        f"train again with {scale_advice(float(curriculum.scale), episodes, int(curriculum.final_goal_from()))}"
     )
 
 

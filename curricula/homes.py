@@ -60,3 +60,12 @@ class HomeCurricula:
     def final_stage(self) -> int | None:
         """The shared schedule's stage of the final goal alone (every home's is the same)."""
         return self.homes[0].final_stage()
+
+    def final_goal_from(self) -> int | None:
+        """The shared schedule's first episode of the final goal alone."""
+        return self.homes[0].final_goal_from()
+
+    @property
+    def scale(self) -> float:
+        """The shared schedule's episode scale."""
+        return self.homes[0].scale

@@ -95,7 +95,7 @@ def test_an_unbuildable_home_is_named_and_the_run_folder_discarded(tmp_path, cap
 
 def run_args(**kw) -> argparse.Namespace:
     base = dict.fromkeys(("resume", "seed", "minutes", "budget", "task", "curriculum", "env_id", "inputs", "scene"))
-    base |= dict.fromkeys(("scenes", "name", "init", "obs", "lattice_spacing", "preset"))
+    base |= dict.fromkeys(("scenes", "name", "init", "obs", "lattice_spacing", "curriculum_scale", "preset"))
     return argparse.Namespace(**(base | kw))
 
 
@@ -107,6 +107,8 @@ def test_the_homes_and_the_lattice_spacing_are_settings_of_the_run(tmp_path):
     assert load_run_config(run_dir / "config.json") == cfg
     with pytest.raises(AstarNavError, match="--lattice-spacing 1.0 contradicts the run's 0.5"):
         run_config(run_args(resume=cfg.name, lattice_spacing=1.0), tmp_path)
+    with pytest.raises(AstarNavError, match="--curriculum-scale 0.1 contradicts the run's 0.0001"):
+        run_config(run_args(resume=cfg.name, curriculum_scale=0.1), tmp_path)
     with pytest.raises(AstarNavError, match="--rebuild trains again the VAE whose latents the run's policy reads"):
         run_config(run_args(resume=cfg.name, rebuild=True), tmp_path)
     _, resumed = run_config(run_args(resume=cfg.name, scenes="gibson-quantico:2-3"), tmp_path)
@@ -281,3 +283,10 @@ def test_a_study_builds_the_home_caches_side_by_side_as_a_run_builds_them_one_by
     assert not missing_caches(inputs)
     for f, table in zip(folders, one_by_one, strict=True):  # float16 posteriors; threads may reorder sums
         np.testing.assert_allclose(np.load(f / "latents.npy").astype(np.float32), table, rtol=1e-2, atol=2e-3)
+
+
+def test_curriculum_scale_replaces_the_presets_and_is_refused_beside_minutes(tmp_path):
+    _, cfg = run_config(run_args(scenes="gibson-quantico:2-3", curriculum_scale=0.12), tmp_path)
+    assert cfg.preset.curriculum_scale == 0.12 and cfg.preset.lattice_spacing == 0.1  # the rest is the preset's
+    with pytest.raises(AstarNavError, match="--minutes scales the curriculum"):
+        run_config(run_args(curriculum_scale=0.12, minutes=50.0), tmp_path)

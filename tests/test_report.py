@@ -170,6 +170,9 @@ def test_the_run_command_is_rebuilt_from_config_json():
     assert run_command({**homes, "scenes": ["quantico-0", "pleasant-1"]}).count("--scenes quantico-0,pleasant-1") == 1
     for source in ("/elsewhere/runs/v2-run", "v2-run"):  # a path in a data root's config, a name in an archive's
         assert run_command({**homes, "trained_by": source}).endswith("--trained-by v2-run --lattice-spacing 0.2")
+    scaled = {**homes, "preset": {**CPU_PRESET, "curriculum_scale": 0.12}}
+    assert run_command(scaled).endswith("--benchmark pointnav-unseen-v1 --curriculum-scale 0.12")
+    assert "--curriculum-scale" not in run_command({**scaled, "minutes": 60.0})  # --minutes chose it
 
 
 def test_the_study_command_carries_every_setting_of_its_study_json():
@@ -177,10 +180,12 @@ def test_the_study_command_carries_every_setting_of_its_study_json():
     from benchmark.study.spec import StudySpec
 
     gen = StudySpec("gen", ("pointnav", "fwp"), (0, 1, 2), "cpu", 2_500_000, scene="gibson-quantico-0",
-                    homes=(1, 4), benchmark="pointnav-unseen-v1", inputs="paper", lattice_spacing=0.2)  # fmt: skip
+                    homes=(1, 4), benchmark="pointnav-unseen-v1", inputs="paper", lattice_spacing=0.2,
+                    curriculum_scale=0.12)  # fmt: skip
     assert study_command(gen.to_dict()) == (
         "`benchmark study gen --curricula pointnav,fwp --seeds 0,1,2 --preset cpu --budget 2500000 "
-        "--scene gibson-quantico-0 --inputs paper --homes 1,4 --benchmark pointnav-unseen-v1 --lattice-spacing 0.2`"
+        "--scene gibson-quantico-0 --inputs paper --homes 1,4 --benchmark pointnav-unseen-v1 --lattice-spacing 0.2 "
+        "--curriculum-scale 0.12`"
     )
 
 

@@ -183,14 +183,19 @@ def test_curricula_name_their_final_stage_and_waypoints_at_test():
 
 
 def test_a_run_whose_budget_ended_before_the_goal_alone_is_warned_and_named_in_the_report(tmp_path):
-    from benchmark.schedule import unfinished_warning
+    from benchmark.schedule import plan_schedule, unfinished_warning
     from benchmark.study.report import RunResult, unfinished_note
 
     free = np.ones((40, 40), dtype=bool)
     navmap = NavMap(free=free, origin=(0.0, 0.0), resolution=0.1, floor_z=0.0, obstacles=~free)
     swp10, wp4 = make_curriculum("swp10", navmap), make_curriculum("wp4", navmap)
     short = {"curriculum": "swp10", "stage": 5, "episodes": 16674}
-    assert "stage 5 of 6 of swp10 after 16,674 training episodes" in unfinished_warning(swp10, short)
+    warned = unfinished_warning(swp10, short)
+    assert "stage 5 of 6 of swp10 after 16,674 training episodes" in warned
+    assert "--curriculum-scale 0.13 (now 1) to give the goal alone from 60% of ~16,674 episodes" in warned
+    planned = plan_schedule(make_curriculum("swp10", navmap, scale=0.25), 2_500_000, 150)
+    assert "--curriculum-scale 0.12 (now 0.25)" in planned.warning()  # 16,666 episodes in a home like Pleasant
+    assert plan_schedule(make_curriculum("swp10", navmap, scale=0.12), 2_500_000, 150).warning() is None
     assert unfinished_warning(swp10, short | {"stage": 6}) is None  # it reached the goal alone
     assert unfinished_warning(wp4, short) is None  # WP-N never gives the goal alone: nothing to finish
     spec = resolve_spec("s4", tmp_path, "pointnav,swp10", "1", "smoke")

@@ -15,9 +15,10 @@ from benchmark.cli import main as cli_main
 from benchmark.study import StudyError, resolve_spec
 from benchmark.study.homes import HomesError, parse_homes
 from benchmark.study.homes_report import homes_points, homes_rows, plot_homes
-from benchmark.study.report import RunResult
-from benchmark.study.runner import RunCell, run_argv
+from benchmark.study.report import RunResult, describe
+from benchmark.study.runner import RunCell, cell_config, cell_settings, run_argv
 from benchmark.study.spec import save_spec
+from benchmark.study.twins import run_settings
 from leaderboard import BenchmarkDef
 from leaderboard.benchmarks import _BENCHMARKS, register_benchmark_def
 from leaderboard.held_out import HeldOutHome
@@ -62,6 +63,23 @@ def test_each_home_count_is_a_grid_of_ordinary_runs_tested_on_the_benchmark(tmp_
     assert unseen.run_name(unseen.cells()[-1]) == "pointnav-fwp-gibson-quantico-0-15-cpu-s2-on-unseen-v1"  # <= 64
     plain = resolve_spec("plain", tmp_path, "pointnav", "1", "smoke")  # a study without homes names runs as before
     assert plain.run_name(plain.cells()[0]) == "pointnav-pointnav-quantico-0-smoke-s0"
+
+
+def test_a_studys_curriculum_scale_is_every_runs_and_named(tmp_path):
+    spec = resolve_spec("big", tmp_path, "swp10", "1", "cpu", scene="gibson-pleasant-0", curriculum_scale=0.12)
+    cell = spec.cells()[0]
+    assert spec.run_name(cell) == "pointnav-swp10-gibson-pleasant-0-cpu-s0-c0.12"
+    argv = run_argv(spec, RunCell(cell, spec.run_name(cell), "new"), tmp_path)
+    assert argv[argv.index("--curriculum-scale") + 1] == "0.12" and "--lattice-spacing" not in argv
+    cfg = cell_config(spec, cell)
+    assert cfg.preset.curriculum_scale == 0.12 and cfg.preset.lattice_spacing == 0.1
+    assert cell_settings(spec, cell)["curriculum_scale"] == run_settings(cfg)["curriculum_scale"] == 0.12
+    assert "preset cpu, curriculum scale 0.12," in describe(spec, [])[0]
+    save_spec(spec, tmp_path)
+    with pytest.raises(StudyError, match="was made with --curriculum-scale 0.12"):
+        resolve_spec("big", tmp_path, curriculum_scale=0.2)
+    with pytest.raises(StudyError, match="--curriculum-scale -1.0: must be a positive number"):
+        resolve_spec("neg", tmp_path, curriculum_scale=-1.0)
 
 
 def test_bad_homes_are_refused_with_the_reason(tmp_path):

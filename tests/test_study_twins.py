@@ -70,6 +70,7 @@ def test_runs_of_other_settings_are_no_twins(tmp_path):
     write_run(root, POINTNAV, "other-budget", finished=True, budget=SPEC.budget + 1)
     preset = cell_config(SPEC, POINTNAV).preset
     write_run(root, POINTNAV, "other-lattice", finished=True, preset=replace(preset, lattice_spacing=2.0))
+    write_run(root, POINTNAV, "other-schedule", finished=True, preset=replace(preset, curriculum_scale=0.5))
     assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
 
 

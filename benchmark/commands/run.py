@@ -69,6 +69,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="metres between latent-cache nodes (default: the preset's; a whole number of navmap cells)",
     )
     p.add_argument(
+        "--curriculum-scale",
+        type=positive_float,
+        default=None,
+        metavar="X",
+        help="multiply the curriculum's episode boundaries by X (default: the preset's, 0.25 for cpu: SWP-10's goal "
+        "alone from episode 20,000); lower it where episodes are longer than the preset's, e.g. in a larger home",
+    )
+    p.add_argument(
         "--benchmark",
         default=None,
         metavar="NAME",

@@ -67,6 +67,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="M",
         help="every run's latent-cache lattice spacing in metres (default: the preset's)",
     )
+    p.add_argument(
+        "--curriculum-scale",
+        type=float,
+        default=None,
+        metavar="X",
+        help="every run's curriculum scale (see `benchmark run --curriculum-scale`; default: the preset's)",
+    )
     p.add_argument("--preset", default=None, choices=sorted(EXPERIMENT_PRESETS), help="experiment size (default cpu)")
     p.add_argument(
         "--inputs",
@@ -159,6 +166,7 @@ def handle(args: argparse.Namespace) -> int:
         homes=args.homes,
         benchmark=args.benchmark,
         lattice_spacing=args.lattice_spacing,
+        curriculum_scale=args.curriculum_scale,
         scenes=args.scenes,
     )
     if archive is not None:

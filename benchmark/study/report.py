@@ -293,6 +293,7 @@ def describe(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
         where = f"{counts} training homes from {spec.scene} on (consecutive seeds of its family)"
     tested = f" Every run is tested and ranked on {spec.benchmark}." if spec.benchmark else ""
     spacing = f", latent-cache lattice {spec.lattice_spacing:g} m" if spec.lattice_spacing else ""
+    spacing += f", curriculum scale {spec.curriculum_scale:g}" if spec.curriculum_scale else ""
     lines = [
         f"Study `{spec.name}`: task {spec.task} on {where}, preset {spec.preset}{spacing}, "
         f"budget {spec.budget:,} env steps per run, curricula {', '.join(spec.curricula)}, "

@@ -25,7 +25,7 @@ from typing import Any
 from tqdm import tqdm
 
 from astarnav_core.errors import AstarNavError
-from benchmark.presets import get_preset
+from benchmark.presets import PRESET_OPTIONS, ExperimentPreset, get_preset
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
 from benchmark.run_reuse import check_same_training
 from benchmark.rundir import run_path, started
@@ -80,7 +80,7 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
 
 
 def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
-    """The settings a cell's run must have, by option name, and its ``lattice_spacing``."""
+    """The settings a cell's run must have, by option name, and the preset's numbers a study may set."""
     return {
         "task": cell.task,
         "curriculum": cell.curriculum,
@@ -91,13 +91,12 @@ def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
         "inputs": spec.inputs,
         "scenes": list(cell.training),
         "benchmark": spec.tested_on(cell),
-        "lattice_spacing": spacing(spec),
-    }
+    } | {key: getattr(study_preset(spec), key) for key in PRESET_OPTIONS}
 
 
-def spacing(spec: StudySpec) -> float:
-    """The latent-cache lattice spacing of the study's runs (m): ``--lattice-spacing``, else the preset's."""
-    return spec.lattice_spacing or get_preset(spec.preset).lattice_spacing
+def study_preset(spec: StudySpec) -> ExperimentPreset:
+    """The preset of the study's runs: its own, with the study's ``--lattice-spacing`` and ``--curriculum-scale``."""
+    return replace(get_preset(spec.preset), **{k: v for k in PRESET_OPTIONS if (v := getattr(spec, k))})
 
 
 def homes_argv(cell: Cell) -> list[str]:
@@ -130,7 +129,8 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
         spec.inputs,
     ]
     argv += ["--benchmark", spec.tested_on(c)] if spec.tested_on(c) else []
-    argv += ["--lattice-spacing", f"{spec.lattice_spacing:g}"] if spec.lattice_spacing else []
+    for key in PRESET_OPTIONS:
+        argv += [f"--{key.replace('_', '-')}", f"{getattr(spec, key):g}"] if getattr(spec, key) else []
     argv += ["--trained-by", str(rc.trained_by)] if rc.trained_by else []
     return argv + (["--init", rc.init] if rc.init else [])
 
@@ -164,7 +164,7 @@ def least_busy_gpu(busy: list[int], gpus: int) -> int:
 
 def cell_config(spec: StudySpec, cell: Cell) -> RunConfig:
     """The config ``benchmark run`` makes for a new cell (before preparation)."""
-    preset = replace(get_preset(spec.preset), lattice_spacing=spacing(spec))
+    preset = study_preset(spec)
     return RunConfig(
         name=spec.run_name(cell),
         task=cell.task,

@@ -16,7 +16,7 @@ from agents.policy.inputs import DEFAULT_PROFILE, get_input_profile
 from astarnav_core.atomic import write_json
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
-from benchmark.presets import get_preset
+from benchmark.presets import PRESET_OPTIONS, get_preset
 from curricula import CURRICULA, curriculum_names
 from scene_import.families import scenes_label
 
@@ -105,18 +105,20 @@ class StudySpec:
     homes: tuple[int, ...] = ()  # ``--homes``: training-home counts, a grid per count (empty: ``scene`` alone)
     benchmark: str = ""  # ``--benchmark``: what every run is tested on ("": the scene's own benchmark)
     lattice_spacing: float = 0.0  # ``--lattice-spacing`` of every run (0: the preset's)
+    curriculum_scale: float = 0.0  # ``--curriculum-scale`` of every run (0: the preset's)
 
     def __post_init__(self) -> None:
         check_name(self.name, "study name")
 
     def run_name(self, cell: Cell) -> str:
         """The run's folder name: ``benchmark run``'s default, plus the budget when it is not the preset's, the
-        lattice spacing when given, the source's home count of a homes study's TL-SWP and the test benchmark when
-        it is not the home's own."""
+        lattice spacing and curriculum scale when given, the source's home count of a homes study's TL-SWP and the
+        test benchmark when it is not the home's own."""
         name = f"{cell.task}-{cell.curriculum}-{scenes_label(cell.training)}-{self.preset}-s{cell.seed}"
         name += "" if self.inputs == DEFAULT_PROFILE else f"-{self.inputs}"
         name += "" if self.budget == get_preset(self.preset).budget else f"-b{self.budget}"
         name += f"-l{self.lattice_spacing:g}" if self.lattice_spacing else ""
+        name += f"-c{self.curriculum_scale:g}" if self.curriculum_scale else ""
         if self.homes and cell.init_from:  # one TL-SWP run per source home count
             name += f"-from-x{next(c.homes for c in self.cells() if c.label == cell.init_from)}"
         bench = self.tested_on(cell).removeprefix(f"{self.task}-")  # pointnav-unseen-v1: -on-unseen-v1
@@ -251,6 +253,7 @@ def resolve_spec(
     benchmark: str | None = None,
     lattice_spacing: float | None = None,
     scenes: str | None = None,
+    curriculum_scale: float | None = None,
 ) -> StudySpec:
     """The study's settings: those given, the rest from its ``study.json`` (or the defaults for a new study).
 
@@ -295,6 +298,10 @@ def resolve_spec(
         if not lattice_spacing > 0:
             raise StudyError(f"--lattice-spacing {lattice_spacing}: must be > 0 (metres)")
         given["lattice_spacing"] = float(lattice_spacing)
+    if curriculum_scale is not None:
+        if not 0 < curriculum_scale < float("inf"):
+            raise StudyError(f"--curriculum-scale {curriculum_scale}: must be a positive number")
+        given["curriculum_scale"] = float(curriculum_scale)
     if saved is None:
         p = given.get("preset", "cpu")
         spec = StudySpec(
@@ -305,7 +312,7 @@ def resolve_spec(
             given.get("budget", get_preset(p).budget),
             scene=given.get("scene", DEFAULT_SCENE),
             transfer=bool(transfer),
-            **{k: given[k] for k in ("inputs", "homes", "benchmark", "lattice_spacing") if k in given},
+            **{k: given[k] for k in ("inputs", "homes", "benchmark", *PRESET_OPTIONS) if k in given},
         )
         check_new_spec(spec)
         return spec

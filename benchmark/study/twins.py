@@ -20,6 +20,7 @@ from typing import Any
 
 from agents.policy import latest_checkpoint
 from astarnav_core.errors import AstarNavError
+from benchmark.presets import PRESET_OPTIONS
 from benchmark.run_config import RunConfig, load_run_config
 from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
 from benchmark.rundir import alive, runs_dir
@@ -54,8 +55,9 @@ class Twin:
 
 
 def run_settings(cfg: RunConfig) -> dict[str, Any]:
-    """A run's settings by option name and its ``lattice_spacing``: what a study cell's settings are matched with."""
-    return cfg.settings() | {"lattice_spacing": cfg.preset.lattice_spacing}
+    """A run's settings by option name and the preset's numbers a study may set: what a study cell's settings are
+    matched with."""
+    return cfg.settings() | {key: getattr(cfg.preset, key) for key in PRESET_OPTIONS}
 
 
 def _training(settings: dict[str, Any]) -> dict[str, Any]:
@@ -75,7 +77,7 @@ def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
 
 def find_twin(want: dict[str, Any], name: str, roots: list[Path]) -> Twin | None:
     """The run (other than ``name`` in the first root) whose settings equal ``want`` but for its name and
-    benchmark, finished ones first; ``want`` holds a cell's settings by option name and ``lattice_spacing``."""
+    benchmark, finished ones first; ``want`` holds a cell's settings as ``run_settings`` gives them."""
     training = _training(want)
     found: list[Twin] = []
     for i, root in enumerate(roots):
