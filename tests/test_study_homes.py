@@ -211,3 +211,22 @@ def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benc
     tl2 = json.loads((root / "runs" / "pointnav_tl-swp10-quantico-3-smoke-s0-from-x2" / "config.json").read_text())
     assert tl2["init"].startswith(str(run_two / "checkpoints"))
     assert tl2["vae"].endswith("quantico-3/vae/smoke-from-smoke-quantico-1-2.safetensors")
+
+
+def test_the_archive_keeps_each_home_sets_vae_before_its_caches_are_built(tmp_path, monkeypatch):
+    """A machine lost while a 16-home set's caches are built (hours) loses the caches, not the VAE."""
+    from benchmark.study import study as study_mod
+
+    order = []
+
+    def prepare(spec, root, cell, jobs, vae_ready=None):
+        order.append(f"vae x{cell.homes}")
+        vae_ready()
+        order.append(f"caches x{cell.homes}")
+
+    monkeypatch.setattr(study_mod, "prepare_shared", prepare)
+    monkeypatch.setattr(study_mod, "execute_cells", lambda spec, group, *a, **k: order.append(len(group)) or [])
+    spec = homes_spec(tmp_path)
+    cells = [RunCell(c, spec.run_name(c), "new") for c in spec.cells()]
+    assert study_mod._run_phase(spec, tmp_path, cells, 1, False, "cpu", 0, lambda: order.append("kept")) == []
+    assert order == ["vae x1", "kept", "caches x1", 2, "vae x2", "kept", "caches x2", 2]

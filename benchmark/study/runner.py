@@ -18,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -180,9 +181,12 @@ def cell_config(spec: StudySpec, cell: Cell) -> RunConfig:
     )
 
 
-def prepare_shared(spec: StudySpec, root: Path, cell: Cell, jobs: int = 1) -> None:
+def prepare_shared(
+    spec: StudySpec, root: Path, cell: Cell, jobs: int = 1, vae_ready: Callable[[], None] | None = None
+) -> None:
     """Scenes, episodes, VAE, latent caches, the benchmark's file and the baselines of ``cell``'s homes, once,
-    before runs on them race to build them; the caches of several homes ``jobs`` at a time."""
+    before runs on them race to build them; the caches of several homes ``jobs`` at a time. ``vae_ready`` is
+    called once the VAE is trained, before the caches (hours for many homes): the archive keeps it then."""
     from benchmark.home_cache_pool import build_home_caches
     from benchmark.record import record_baselines
     from benchmark.run_homes import prepare_homes
@@ -190,6 +194,8 @@ def prepare_shared(spec: StudySpec, root: Path, cell: Cell, jobs: int = 1) -> No
 
     cfg = cell_config(spec, cell)
     cfg, inputs = prepare_homes(cfg, root) if cfg.multi_home else prepare_inputs(cfg, root)
+    if vae_ready is not None:
+        vae_ready()
     if cfg.obs == "cached":
         if inputs.homes:
             build_home_caches(cfg, inputs, root, jobs)

@@ -164,7 +164,7 @@ def _run_phase(
     failures: list[str] = []
     for homes in dict.fromkeys(c.cell.training for c in todo):  # one set of homes at a time, prepared first
         group = [c for c in todo if c.cell.training == homes]
-        prepare_shared(spec, root, group[0].cell, jobs)
+        prepare_shared(spec, root, group[0].cell, jobs, vae_ready=keep)
         failures += execute_cells(
             spec, group, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus, reuse=reuse
         )
