@@ -159,9 +159,24 @@ def evaluate(
     progress: bool = True,
     desc: str = "eval",
     keep_trajectories: int = 24,
+    journal: Any | None = None,
 ) -> EvalResult:
-    """``play_episodes`` in this process, with a progress bar (``benchmark run`` on custom scenes, bench/)."""
+    """``play_episodes`` in this process, with a progress bar (``benchmark run`` on custom scenes, bench/).
+
+    ``journal`` (a ``leaderboard.journal.EvalJournal``): the episodes an earlier, killed part of the same test
+    finished are read back and play resumes from the next one; each new episode is appended as it finishes."""
     t0 = time.monotonic()
-    result = play_episodes(env, agent, n_episodes, seed, keep_trajectories, progress=progress, desc=desc)
+    n = int(n_episodes or len(env.episodes))
+    before, kept = journal.load() if journal is not None else ([], [])
+    first = min(len(before), n)
+    on_episode = None if journal is None else (lambda k, ep, trace: journal.append(k, ep, trace, 0.0))
+    if first < n:
+        result = play_episodes(
+            env, agent, n, seed, keep_trajectories, on_episode=on_episode, progress=progress, desc=desc, first=first
+        )
+    else:
+        result = EvalResult()
+    result.episodes = before[:first] + result.episodes
+    result.trajectories = kept[: min(first, keep_trajectories)] + result.trajectories
     result.seconds = time.monotonic() - t0
     return result

@@ -3,10 +3,12 @@ benchmark, else greedy test episodes in this process; the same saved policy eith
 tested in every training home on that home's test episodes (the first home's through its benchmark, when it has
 one); its result is every home's episodes together, each marked with its ``home``. A run given ``--benchmark``
 elsewhere (homes it never trained in) reports that benchmark's evaluation as its test, and each training home's
-test beside it."""
+test beside it. The in-process tests keep a journal each in the run's ``test_journals/`` until the evaluation is
+done, so a run killed part way through one resumes it at its next episode."""
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,10 @@ from benchmark.run_config import RunConfig
 from benchmark.run_inputs import HomeInputs, RunInputs, rendered_env
 from benchmark.run_train import TrainResult
 from curricula import make_curriculum, waypoints_at_test
+from leaderboard.journal import EvalJournal
+from scene_import.pins import sha256_file
+
+TEST_JOURNALS = "test_journals"  # in the run folder: one journal per in-process test, removed once all are done
 
 
 @dataclass(frozen=True)
@@ -41,10 +47,12 @@ def evaluate_in_process(
     home: HomeInputs | None = None,
     episodes: int | None = None,
     agent_type: type[PolicyAgent] = PolicyAgent,
+    journals: Path | None = None,
 ) -> EvalResult:
     """Greedy episodes of the run's own test file (``home``'s, of a multi-home run), WP-N agents with their A*
     waypoints: the first ``episodes`` of it (default: the preset's test episodes). ``agent_type``: another way
-    to play the saved policy (``bench/sampled_actions.py``'s sampled actions)."""
+    to play the saved policy (``bench/sampled_actions.py``'s sampled actions). ``journals``: the folder of the
+    test's journal (``<home>.jsonl``), from which a killed test resumes."""
     preset = cfg.preset
     bundle, test_path = (home.bundle, home.test_path) if home is not None else (inputs.bundle, inputs.test_path)
     waypoints = waypoints_at_test(cfg.curriculum)
@@ -55,7 +63,13 @@ def evaluate_in_process(
     n_test = min(episodes or preset.test_episodes, len(eval_env.episodes))
     # the saved policy, read as the leaderboard reads it: the same agent whichever evaluates it
     agent = agent_type.from_checkpoint(checkpoint, inputs.encoder)
-    result = evaluate(eval_env, agent, n_test, seed=cfg.seed, keep_trajectories=TRAJECTORIES)
+    journal = None
+    if journals is not None:
+        key = {"checkpoint_sha256": sha256_file(checkpoint), "test_sha256": sha256_file(test_path), "seed": cfg.seed}
+        key |= {"episodes": n_test, "agent": agent_type.__name__, "waypoints": waypoints}
+        journal = EvalJournal(journals / f"{bundle.name}.jsonl", key)
+    desc = f"test {bundle.name}"
+    result = evaluate(eval_env, agent, n_test, cfg.seed, desc=desc, keep_trajectories=TRAJECTORIES, journal=journal)
     eval_env.close()
     return result
 
@@ -68,6 +82,21 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
     # a run that counts for a leaderboard benchmark is evaluated by the leaderboard itself (its loop, its
     # episodes, in its sandboxed process): the run reports what the board ranks
     board = record_run(run_dir, cfg, root, cfg.preset.test_episodes)
+    journals = run_dir / TEST_JOURNALS
+    evaluation = played_tests(cfg, inputs, trained, root, board, journals)
+    shutil.rmtree(journals, ignore_errors=True)  # every test is done: nothing left to resume
+    return evaluation
+
+
+def played_tests(
+    cfg: RunConfig,
+    inputs: RunInputs,
+    trained: TrainResult,
+    root: Path,
+    board: dict[str, Any] | None,
+    journals: Path,
+) -> RunEvaluation:
+    """The run's tests: the board's evaluation (``board``) where it has one, the rest in process."""
     first = None
     if board is not None and board.get("episodes"):
         first = EvalResult(episodes=board.pop("episodes"), trajectories=board.pop("trajectories"))
@@ -78,13 +107,14 @@ def evaluate_run(run_dir: Path, cfg: RunConfig, inputs: RunInputs, trained: Trai
                 f"the evaluation on --benchmark {cfg.benchmark} gave no result ({status}); the run's checkpoints are "
                 f"kept: submit it with `benchmark submit {cfg.name} --benchmark {cfg.benchmark}`"
             )
-        homes = homes_tested(cfg, inputs, trained.checkpoint, root, spread=True)
+        homes = homes_tested(cfg, inputs, trained.checkpoint, root, spread=True, journals=journals)
         # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
         shown = EvalResult(episodes=first.episodes, trajectories=next(iter(homes.values())).trajectories)
         return RunEvaluation(shown, board, homes)
     if not inputs.homes:
-        return RunEvaluation(first or evaluate_in_process(cfg, inputs, trained.checkpoint, root), board)
-    homes = homes_tested(cfg, inputs, trained.checkpoint, root, first)
+        played = first or evaluate_in_process(cfg, inputs, trained.checkpoint, root, journals=journals)
+        return RunEvaluation(played, board)
+    homes = homes_tested(cfg, inputs, trained.checkpoint, root, first, journals=journals)
     return RunEvaluation(pooled(homes), board, homes)
 
 
@@ -100,17 +130,20 @@ def homes_tested(
     root: Path,
     first: EvalResult | None = None,
     spread: bool = False,
+    journals: Path | None = None,
 ) -> dict[str, EvalResult]:
     """Each training home's test on its own test episodes, by home (``first``: the first home's, already played
     by the leaderboard). ``spread`` (a run tested elsewhere, whose training homes are the second test): the
     preset's test episodes in all, spread evenly over the homes, so 16 homes cost what one does."""
     if not inputs.homes:
-        return {inputs.bundle.name: first or evaluate_in_process(cfg, inputs, checkpoint, root)}
+        return {inputs.bundle.name: first or evaluate_in_process(cfg, inputs, checkpoint, root, journals=journals)}
     each = -(-cfg.preset.test_episodes // len(inputs.homes)) if spread else None
     homes = {}
     for k, home in enumerate(inputs.homes):
         played = first if k == 0 else None
-        homes[home.bundle.name] = played or evaluate_in_process(cfg, inputs, checkpoint, root, home, each)
+        homes[home.bundle.name] = played or evaluate_in_process(
+            cfg, inputs, checkpoint, root, home, each, journals=journals
+        )
     return homes
 
 

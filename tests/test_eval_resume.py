@@ -121,3 +121,51 @@ def test_submit_killed_mid_evaluation_resumes_and_removes_its_journal(setup):
     assert [r["episode_id"] for r in rows] == [e["episode_id"] for e in whole.episodes]
     assert [r["spl"] for r in rows] == pytest.approx([e["spl"] for e in whole.episodes], abs=1e-9)
     assert [r["steps"] for r in rows] == [e["steps"] for e in whole.episodes]
+
+
+def test_an_in_process_test_killed_part_way_resumes_from_its_journal(tmp_path):
+    """``agents.evaluate.evaluate`` with a journal (a run's training-home test): a second call after a kill plays
+    only the episodes the journal lacks and returns what one played straight through returns."""
+    from agents.baselines import OracleAgent
+    from agents.evaluate import evaluate as evaluate_here
+    from scene_import import build_procedural
+    from tasks import make_env, make_episodes
+
+    bundle = build_procedural("quantico", 0, data_root=tmp_path)
+    env = make_env(
+        bundle.name, make_episodes(bundle, "val", 4, seed=3), "val", data_root=tmp_path, obs_mode="state_dict"
+    )
+    env.max_episode_steps = 80
+    try:
+        whole = evaluate_here(env, OracleAgent(bundle.navmap), 4, progress=False, keep_trajectories=2)
+        journal = EvalJournal(tmp_path / "test_journals" / "home.jsonl", {"checkpoint_sha256": "abc", "episodes": 4})
+        journal.load()
+        journal.append(0, plain(whole.episodes[0]), plain(whole.trajectories[0]), 0.0)  # killed after episode 0
+        played = []
+        resumed = evaluate_here(env, Counting(OracleAgent(bundle.navmap), played), 4, progress=False,
+                                keep_trajectories=2, journal=journal)  # fmt: skip
+        assert plain(resumed.episodes) == plain(whole.episodes)
+        assert plain(resumed.trajectories) == plain(whole.trajectories) and len(resumed.trajectories) == 2
+        lines = journal.path.read_text().splitlines()
+        assert [json.loads(line)["index"] for line in lines[1:]] == [0, 1, 2, 3]  # each episode once
+        again = evaluate_here(env, Counting(OracleAgent(bundle.navmap), played := []), 4, progress=False,
+                              keep_trajectories=2, journal=journal)  # fmt: skip
+        assert played == [] and plain(again.episodes) == plain(whole.episodes)  # all done: nothing played
+        other = EvalJournal(journal.path, {"checkpoint_sha256": "def", "episodes": 4})  # another checkpoint's
+        assert other.load() == ([], [])
+    finally:
+        env.close()
+
+
+class Counting:
+    """An agent that records each step it is asked for (``played``), then acts as ``agent`` does."""
+
+    def __init__(self, agent, played: list) -> None:
+        self.agent, self.played = agent, played
+
+    def act(self, obs):
+        self.played.append(1)
+        return self.agent.act(obs)
+
+    def reset(self, done_mask) -> None:
+        self.agent.reset(done_mask)
