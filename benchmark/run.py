@@ -175,7 +175,9 @@ def run_config(args: Any, root: Path) -> tuple[Path, RunConfig]:
     check_task(opts["task"], opts["curriculum"], opts["env_id"])
     preset = get_preset(opts["preset"])
     if getattr(args, "minutes", None) is not None and getattr(args, "curriculum_scale", None) is not None:
-        raise AstarNavError("--minutes scales the curriculum with the budget it chooses: give --curriculum-scale or it")
+        raise AstarNavError(
+            "--minutes scales the curriculum with the budget it chooses: give --minutes or --curriculum-scale"
+        )
     preset = replace(preset, **{k: float(v) for k in PRESET_OPTIONS if (v := getattr(args, k, None)) is not None})
     scenes = run_scenes(args, opts["task"], root)
     scene = scenes[0]
