@@ -224,6 +224,11 @@ EXPERIMENT_PRESETS: dict[str, ExperimentPreset] = {p.name: p for p in (SMOKE, CP
 PRESET_OPTIONS = ("lattice_spacing", "curriculum_scale")  # preset numbers `benchmark run` and `study` options set
 
 
+def option_flag(key: str) -> str:
+    """The command-line option of a setting: ``lattice_spacing`` -> ``--lattice-spacing``."""
+    return "--" + key.replace("_", "-")
+
+
 def get_preset(name: str) -> ExperimentPreset:
     """Preset ``name``; unknown names list the valid ones."""
     if name not in EXPERIMENT_PRESETS:

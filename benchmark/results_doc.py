@@ -21,7 +21,7 @@ from agents.policy.inputs import DEFAULT_PROFILE
 from astarnav_core.atomic import atomic_dir, atomic_file
 from astarnav_core.errors import AstarNavError, OutputRefused
 from benchmark.machine import Machine, this_machine
-from benchmark.presets import EXPERIMENT_PRESETS, PRESET_OPTIONS
+from benchmark.presets import EXPERIMENT_PRESETS, PRESET_OPTIONS, option_flag
 from benchmark.rundir import run_seconds
 from benchmark.scene_spec import scenes_option
 from benchmark.study.report import markdown_table
@@ -130,7 +130,7 @@ def run_command(cfg: dict[str, Any]) -> str:
         if key == "curriculum_scale" and cfg.get("minutes") is not None:
             continue  # --minutes scaled it with the budget it chose
         if value is not None and float(value) != getattr(own, key):
-            words.append(f"--{key.replace('_', '-')} {float(value):g}")
+            words.append(f"{option_flag(key)} {float(value):g}")
     return " ".join(words)
 
 
@@ -194,7 +194,7 @@ def study_command(spec: dict[str, Any]) -> str:
         words.append(f"--homes {','.join(map(str, spec['homes']))}")
     if spec.get("benchmark"):
         words.append(f"--benchmark {spec['benchmark']}")
-    words += [f"--{k.replace('_', '-')} {float(spec[k]):g}" for k in PRESET_OPTIONS if spec.get(k)]
+    words += [f"{option_flag(k)} {float(spec[k]):g}" for k in PRESET_OPTIONS if spec.get(k)]
     return " ".join(words + (["--transfer"] if spec.get("transfer") else [])) + "`"
 
 

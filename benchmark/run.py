@@ -30,7 +30,7 @@ from agents.policy.inputs import DEFAULT_PROFILE
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import data_root, writable_data_root
 from benchmark.launch import check_nproc, check_world, in_job
-from benchmark.presets import PRESET_OPTIONS, get_preset
+from benchmark.presets import PRESET_OPTIONS, get_preset, option_flag
 from benchmark.run_config import DEFAULT_ENV_ID, TASKS, RunConfig, check_seed, load_run_config
 from benchmark.run_evaluate import evaluate_run
 from benchmark.run_homes import prepare_homes
@@ -121,7 +121,7 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
         if key == "scenes" and given is not None:
             given = list(parse_scenes(given))
         if given is not None and given != value:
-            flag = "--" + key.replace("_", "-")
+            flag = option_flag(key)
             raise AstarNavError(
                 f"--resume {args.resume}: {flag} {given} contradicts the run's {key} {value!r} "
                 f"(its config.json); drop {flag}, or start a new run with --name"
@@ -136,7 +136,7 @@ def check_resume_flags(args: Any, cfg: RunConfig, root: Path) -> None:
     for key in PRESET_OPTIONS:
         given, value = getattr(args, key, None), getattr(cfg.preset, key)
         if given is not None and given != value:
-            flag = "--" + key.replace("_", "-")
+            flag = option_flag(key)
             raise AstarNavError(
                 f"--resume {args.resume}: {flag} {given} contradicts the run's {value} (its config.json); drop {flag}"
             )

@@ -114,9 +114,9 @@ def run_seconds(run_dir: Path, metrics: dict) -> float:
     among them). A run reusing another's training (``trained_by``) adds none of it."""
     seconds = metrics.get("seconds", {})
     total = float(seconds.get("total", float("nan")))
+    if (metrics.get("train") or {}).get("trained_by"):  # ``run_reuse.reuse_note``
+        return total
     try:
-        if json.loads((run_dir / "config.json").read_text()).get("trained_by"):
-            return total
         wall = float(json.loads((run_dir / "manifest.json").read_text())["wall_time_s"])
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return total

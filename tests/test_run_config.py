@@ -203,12 +203,11 @@ def test_the_run_folder_has_one_path_and_one_name_check(tmp_path):
 def test_a_resumed_runs_wall_time_counts_the_training_of_every_session(tmp_path):
     metrics = {"seconds": {"prepare": 20.0, "train": 2.0, "eval": 400.0, "total": 422.0}}  # the last session's
     assert run_seconds(tmp_path, metrics) == 422.0  # no manifest: the last session is all there is to count
-    (tmp_path / "config.json").write_text(json.dumps({"trained_by": None}))
     (tmp_path / "manifest.json").write_text(json.dumps({"wall_time_s": 22.0}))  # no earlier session
     assert run_seconds(tmp_path, metrics) == 422.0
     (tmp_path / "manifest.json").write_text(json.dumps({"wall_time_s": 1622.0}))  # 1600 s in earlier sessions
     assert run_seconds(tmp_path, metrics) == 422.0 + 1600.0
-    (tmp_path / "config.json").write_text(json.dumps({"trained_by": "/data/runs/twin"}))
+    metrics["train"] = {"trained_by": "twin"}  # as run_reuse.reuse_note writes it
     assert run_seconds(tmp_path, metrics) == 422.0  # a reused run's training is its twin's, not counted again
 
 

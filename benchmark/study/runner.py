@@ -26,7 +26,7 @@ from typing import Any
 from tqdm import tqdm
 
 from astarnav_core.errors import AstarNavError
-from benchmark.presets import PRESET_OPTIONS, ExperimentPreset, get_preset
+from benchmark.presets import PRESET_OPTIONS, ExperimentPreset, get_preset, option_flag
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
 from benchmark.run_reuse import check_same_training
 from benchmark.rundir import run_path, started
@@ -82,6 +82,7 @@ def classify(spec: StudySpec, root: Path, cell: Cell, init: str | None = None) -
 
 def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
     """The settings a cell's run must have, by option name, and the preset's numbers a study may set."""
+    preset = study_preset(spec)
     return {
         "task": cell.task,
         "curriculum": cell.curriculum,
@@ -92,7 +93,7 @@ def cell_settings(spec: StudySpec, cell: Cell) -> dict[str, Any]:
         "inputs": spec.inputs,
         "scenes": list(cell.training),
         "benchmark": spec.tested_on(cell),
-    } | {key: getattr(study_preset(spec), key) for key in PRESET_OPTIONS}
+    } | {key: getattr(preset, key) for key in PRESET_OPTIONS}
 
 
 def study_preset(spec: StudySpec) -> ExperimentPreset:
@@ -131,7 +132,7 @@ def run_argv(spec: StudySpec, rc: RunCell, root: Path, device: str = "cpu") -> l
     ]
     argv += ["--benchmark", spec.tested_on(c)] if spec.tested_on(c) else []
     for key in PRESET_OPTIONS:
-        argv += [f"--{key.replace('_', '-')}", f"{getattr(spec, key):g}"] if getattr(spec, key) else []
+        argv += [option_flag(key), f"{getattr(spec, key):g}"] if getattr(spec, key) else []
     argv += ["--trained-by", str(rc.trained_by)] if rc.trained_by else []
     return argv + (["--init", rc.init] if rc.init else [])
 
