@@ -21,6 +21,7 @@ from astarnav_core.atomic import atomic_file
 from astarnav_core.errors import AstarNavError
 from benchmark.run_config import RunConfig, load_run_config
 from benchmark.rundir import run_path
+from curricula import uses_scale
 from scene_import.pins import sha256_file
 
 UNCHECKED = ("name", "benchmark")  # the settings a reusing run may change
@@ -39,11 +40,18 @@ def resolve_trained_by(value: str, root: Path) -> Path:
     return run_dir.resolve()
 
 
+def training_preset(cfg: RunConfig) -> dict[str, Any]:
+    """The preset's numbers that decide a run's training: all of them, but the curriculum scale for a curriculum
+    whose goals do not depend on it (PointNav, WP-N: ``curricula.uses_scale``)."""
+    numbers = cfg.preset.to_dict()
+    return numbers if uses_scale(cfg.curriculum) else {k: v for k, v in numbers.items() if k != "curriculum_scale"}
+
+
 def same_settings(cfg: RunConfig, other: RunConfig) -> list[str]:
     """The settings (by option name, the preset's as one) in which two runs would train differently."""
     mine, theirs = cfg.settings(), other.settings()
     differ = [k for k in mine if k not in UNCHECKED and mine[k] != theirs[k]]
-    return differ + (["preset"] if cfg.preset.to_dict() != other.preset.to_dict() and "preset" not in differ else [])
+    return differ + (["preset"] if training_preset(cfg) != training_preset(other) and "preset" not in differ else [])
 
 
 def _homes(cfg: RunConfig) -> tuple[dict[str, Any], ...]:

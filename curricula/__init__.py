@@ -20,6 +20,7 @@ from .factory import (
     curriculum_spec,
     make_curriculum,
     register_curriculum,
+    uses_scale,
     waypoints_at_test,
 )
 from .planner import AStarPlanner, PlannedPath, plan_path
@@ -48,6 +49,7 @@ __all__ = [
     "plan_path",
     "register_curriculum",
     "swp_waypoints",
+    "uses_scale",
     "waypoints_at_test",
 ]
 

@@ -64,6 +64,12 @@ def curriculum_names() -> tuple[str, ...]:
     return tuple(n for n in CURRICULA.names() if CURRICULA.get(n).listed)
 
 
+def uses_scale(name: str) -> bool:
+    """Whether curriculum ``name``'s goals depend on the schedule's episode scale (SWP, FWP; not PointNav or
+    WP-N). A plugin's builder that does not say so is taken to depend on it."""
+    return bool(getattr(curriculum_spec(name).builder, "uses_scale", True))
+
+
 def make_curriculum(name: str, navmap: NavMap, scale: float = 1.0, **kw: Any) -> Curriculum:
     """The curriculum called ``name`` on ``navmap``; ``kw`` go to its builder (e.g. FWP ``start``, adaptive
     ``window`` and ``threshold``). Unknown names, unknown options and bad values raise CurriculumError; a

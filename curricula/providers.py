@@ -35,10 +35,11 @@ class Curriculum:
     """Base goal provider: counts finished episodes; subclasses choose the waypoints.
 
     Every curriculum takes ``scale`` (checked > 0) so that a preset can pass it to any of them; only
-    the episode-driven schedules (SWP, FWP) use it.
+    the episode-driven schedules (SWP, FWP) use it, and say so with ``uses_scale``.
     """
 
     name = "curriculum"
+    uses_scale = False  # whether the goals depend on ``scale`` (two runs differing only in it train the same)
 
     def __init__(self, navmap: NavMap, scale: float = 1.0) -> None:
         if not isinstance(navmap, NavMap):
@@ -137,6 +138,8 @@ class WaypointCurriculum(Curriculum):
 class SWPCurriculum(Curriculum):
     """SWP-N: WP-N whose N steps down with the finished-episode count (the paper's schedule times scale)."""
 
+    uses_scale = True
+
     def __init__(self, navmap: NavMap, max_n: int = 10, scale: float = 1.0) -> None:
         super().__init__(navmap, scale)
         self.max_n = check_n(max_n)
@@ -167,6 +170,7 @@ class FWPCurriculum(Curriculum):
     """FWP: one waypoint at fraction f of the A* path length, then the goal; f rises linearly."""
 
     name = "fwp"
+    uses_scale = True
 
     def __init__(
         self,

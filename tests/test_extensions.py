@@ -21,7 +21,15 @@ from astarnav_core import registry as plugins
 from astarnav_core.registry import GROUPS
 from benchmark.cli import main as cli_main
 from benchmark.run import check_cached_env, check_task
-from curricula import CurriculumError, curriculum_names, curriculum_spec, make_curriculum, register_curriculum
+from curricula import (
+    CurriculumError,
+    WaypointCurriculum,
+    curriculum_names,
+    curriculum_spec,
+    make_curriculum,
+    register_curriculum,
+    uses_scale,
+)
 from leaderboard import BenchmarkDef, LeaderboardError, Manifest, Store, build_site, leaderboard, register_benchmark_def
 from leaderboard.registry import get_kind, register_kind
 from leaderboard.store import METRICS
@@ -71,6 +79,19 @@ def test_only_unknown_options_are_user_errors(home):
         make_curriculum("buggy-test", bundle.navmap, window=3)
     with pytest.raises(TypeError, match="NoneType"):
         make_curriculum("buggy-test", bundle.navmap)
+
+
+def test_only_the_episode_schedules_depend_on_the_curriculum_scale():
+    """``uses_scale`` decides whether two runs differing only in ``--curriculum-scale`` train the same (a study's
+    twins); a plugin's function builder, which cannot say, is taken to depend on it."""
+    assert [uses_scale(n) for n in ("pointnav", "wp4", "adaptive")] == [False, False, False]
+    assert uses_scale("swp10") and uses_scale("fwp")
+
+    @register_curriculum("scaled-test", listed=False, replace=True)
+    def scaled(navmap, scale=1.0):
+        return WaypointCurriculum(navmap, n=2, scale=scale)
+
+    assert uses_scale("scaled-test")
 
 
 def test_entry_points_register_on_first_use_and_a_broken_plugin_is_named(tmp_path, monkeypatch):

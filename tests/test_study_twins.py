@@ -15,6 +15,8 @@ import time
 from dataclasses import replace
 
 from benchmark.presets import get_preset
+from benchmark.run_config import load_run_config
+from benchmark.run_reuse import same_settings
 from benchmark.rundir import HEARTBEAT, HEARTBEAT_S, alive, heartbeat
 from benchmark.study import runner
 from benchmark.study.archive import save_run
@@ -70,8 +72,24 @@ def test_runs_of_other_settings_are_no_twins(tmp_path):
     write_run(root, POINTNAV, "other-budget", finished=True, budget=SPEC.budget + 1)
     preset = cell_config(SPEC, POINTNAV).preset
     write_run(root, POINTNAV, "other-lattice", finished=True, preset=replace(preset, lattice_spacing=2.0))
-    write_run(root, POINTNAV, "other-schedule", finished=True, preset=replace(preset, curriculum_scale=0.5))
     assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
+    swp_preset = cell_config(SPEC, SWP10).preset
+    write_run(root, SWP10, "other-schedule", finished=True, preset=replace(swp_preset, curriculum_scale=0.5))
+    assert twin_plan(SPEC, new(SWP10), [root]) == (new(SWP10), False)
+
+
+def test_a_pointnav_run_of_another_curriculum_scale_is_a_twin_and_passes_the_reuse_check(tmp_path):
+    """PointNav's goals do not depend on the schedule's scale, so a --curriculum-scale study's PointNav cell
+    reuses a plain PointNav run; SWP-10's do, so its scaled cell has no such twin."""
+    root = tmp_path / "study"
+    preset = cell_config(SPEC, POINTNAV).preset
+    twin = write_run(root, POINTNAV, "other-scale", finished=True, preset=replace(preset, curriculum_scale=0.5))
+    rc, wait = twin_plan(SPEC, new(POINTNAV), [root])
+    assert rc.trained_by == twin and not wait
+    mine = cell_config(SPEC, POINTNAV)
+    assert same_settings(mine, load_run_config(twin / "config.json")) == []
+    swp = cell_config(SPEC, SWP10)
+    assert same_settings(swp, swp.with_changes(preset=replace(swp.preset, curriculum_scale=0.5))) == ["preset"]
 
 
 def test_a_twin_being_trained_is_waited_for_and_a_stale_one_is_not(tmp_path):

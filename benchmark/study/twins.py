@@ -24,6 +24,7 @@ from benchmark.presets import PRESET_OPTIONS
 from benchmark.run_config import RunConfig, load_run_config
 from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
 from benchmark.rundir import alive, runs_dir
+from curricula import uses_scale
 
 ACTIVE_S = 1800.0  # a twin without a heartbeat, written to within this many seconds, is being trained
 
@@ -61,7 +62,10 @@ def run_settings(cfg: RunConfig) -> dict[str, Any]:
 
 
 def _training(settings: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in settings.items() if k not in UNCHECKED}
+    """The settings that decide training: all but ``UNCHECKED``, and the curriculum scale where the curriculum's
+    goals do not depend on it (a PointNav cell of a ``--curriculum-scale`` study reuses a plain PointNav run)."""
+    ignored = UNCHECKED if uses_scale(settings["curriculum"]) else (*UNCHECKED, "curriculum_scale")
+    return {k: v for k, v in settings.items() if k not in ignored}
 
 
 def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
