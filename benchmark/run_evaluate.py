@@ -111,10 +111,9 @@ def played_tests(
         # the plot of test paths is drawn on the first training home's map, so it shows that home's paths
         shown = EvalResult(episodes=first.episodes, trajectories=next(iter(homes.values())).trajectories)
         return RunEvaluation(shown, board, homes)
-    if not inputs.homes:
-        played = first or evaluate_in_process(cfg, inputs, trained.checkpoint, root, journals=journals)
-        return RunEvaluation(played, board)
     homes = homes_tested(cfg, inputs, trained.checkpoint, root, first, journals=journals)
+    if not inputs.homes:  # one home: its test is the run's, with no per-home breakdown
+        return RunEvaluation(next(iter(homes.values())), board)
     return RunEvaluation(pooled(homes), board, homes)
 
 

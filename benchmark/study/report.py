@@ -25,7 +25,7 @@ from benchmark.schedule import short_of_final
 from curricula import make_curriculum, waypoints_at_test
 from scene_import.bundle import SceneBundle
 
-from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, Cell, StudySpec, study_dir, transfer_scene
+from .spec import BASELINE_CURRICULUM, TRANSFER_CURRICULUM, Cell, StudySpec, scratch_label, study_dir, transfer_scene
 from .stats import ALPHA, EFFICIENCY_THRESHOLD, MeanCI, Paired, episodes_to_success, paired_difference, t_interval
 
 # The paper's 500-episode test results (SPL, success); WP-N row: its range over N, tested with waypoints.
@@ -242,7 +242,7 @@ def transfer_against_pointnav(spec: StudySpec, results: Sequence[RunResult]) -> 
     """A line for each TL-SWP row against plain PointNav from scratch in the same home (when both finished): the
     comparison that a curriculum cut short by the budget does not flatter."""
     by = by_row(results)
-    plain = f"scratch-{BASELINE_CURRICULUM}"
+    plain = scratch_label(BASELINE_CURRICULUM)
     tls = [c.label for c in spec.transfer_cells() if c.init_from]
     paired = transfer_comparison(by, [*tls, plain], plain)
     return [f"{tl} against {plain} (paired): {paired[tl]}, {paired[tl].verdict(plain)}." for tl in tls if tl in paired]
@@ -336,7 +336,7 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
             "TL-SWP fine-tunes the best "
             f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
             "policy, and scratch-pointnav plain PointNav, at the same budget; the paired column compares each row "
-            f"with scratch-{TRANSFER_CURRICULUM} on the same episodes.",
+            f"with {spec.transfer_reference()} on the same episodes.",
             markdown_table(table_head("scratch"), table_rows(spec, results, transfer=True)),
             *transfer_against_pointnav(spec, results),
         ]

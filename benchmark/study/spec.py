@@ -89,6 +89,11 @@ class Cell:
         return len(self.training)
 
 
+def scratch_label(curriculum: str) -> str:
+    """The row of a transfer cell that trains ``curriculum`` from a random policy in the other home."""
+    return f"scratch-{curriculum}"
+
+
 @dataclass(frozen=True)
 class StudySpec:
     """Everything that decides a study's results (``--jobs`` does not: it only decides how fast)."""
@@ -161,14 +166,14 @@ class StudySpec:
             for row, src in sources.items()
         ]
         scratch = [
-            Cell(f"scratch-{c}", "pointnav", c, there, seed, transfer=True)
+            Cell(scratch_label(c), "pointnav", c, there, seed, transfer=True)
             for c in (TRANSFER_CURRICULUM, BASELINE_CURRICULUM)
         ]
         return [*fine_tunes, *scratch]
 
     def transfer_reference(self) -> str:
         """The transfer row every TL-SWP row is paired with: SWP-10 from scratch in the same home (the paper's)."""
-        return f"scratch-{TRANSFER_CURRICULUM}"
+        return scratch_label(TRANSFER_CURRICULUM)
 
     def tested_on(self, cell: Cell) -> str:
         """``--benchmark`` for a grid cell ("" for a transfer cell, tested in its own home, and without one)."""
