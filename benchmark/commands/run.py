@@ -143,7 +143,7 @@ def handle(args: argparse.Namespace) -> int:
     secs = metrics["seconds"]["total"]
     print(
         f"test SPL {test.get('spl', 0.0):.3f}  success {test.get('success', 0.0):.3f}  "
-        f"({int(test['episodes'])} episodes, {secs / 60:.1f} min)  run: {metrics['run_dir']}"
+        f"({int(test['episodes'])} test episodes; the run took {secs / 60:.1f} min)  run: {metrics['run_dir']}"
     )
     board = metrics.get("leaderboard")
     if board:
