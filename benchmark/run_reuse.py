@@ -40,18 +40,21 @@ def resolve_trained_by(value: str, root: Path) -> Path:
     return run_dir.resolve()
 
 
-def training_preset(cfg: RunConfig) -> dict[str, Any]:
-    """The preset's numbers that decide a run's training: all of them, but the curriculum scale for a curriculum
-    whose goals do not depend on it (PointNav, WP-N: ``curricula.uses_scale``)."""
+def training_preset(cfg: RunConfig, scale_matters: bool) -> dict[str, Any]:
+    """The preset's numbers that decide a run's training: all of them, but the curriculum scale where it does not
+    matter (a curriculum whose goals do not depend on it: PointNav, WP-N; ``curricula.uses_scale``)."""
     numbers = cfg.preset.to_dict()
-    return numbers if uses_scale(cfg.curriculum) else {k: v for k, v in numbers.items() if k != "curriculum_scale"}
+    return numbers if scale_matters else {k: v for k, v in numbers.items() if k != "curriculum_scale"}
 
 
 def same_settings(cfg: RunConfig, other: RunConfig) -> list[str]:
-    """The settings (by option name, the preset's as one) in which two runs would train differently."""
+    """The settings (by option name, the preset's as one) in which two runs would train differently (the
+    curriculum scale counts as ``cfg``'s curriculum says: ``other``'s may be one this process does not know)."""
     mine, theirs = cfg.settings(), other.settings()
     differ = [k for k in mine if k not in UNCHECKED and mine[k] != theirs[k]]
-    return differ + (["preset"] if training_preset(cfg) != training_preset(other) and "preset" not in differ else [])
+    matters = uses_scale(cfg.curriculum)
+    presets_differ = training_preset(cfg, matters) != training_preset(other, matters)
+    return differ + (["preset"] if presets_differ and "preset" not in differ else [])
 
 
 def _homes(cfg: RunConfig) -> tuple[dict[str, Any], ...]:

@@ -92,6 +92,15 @@ def test_a_pointnav_run_of_another_curriculum_scale_is_a_twin_and_passes_the_reu
     assert same_settings(swp, swp.with_changes(preset=replace(swp.preset, curriculum_scale=0.5))) == ["preset"]
 
 
+def test_a_run_of_a_curriculum_this_process_does_not_know_is_no_twin_and_breaks_nothing(tmp_path):
+    """A data root may hold a run of a plugin's curriculum that is not installed here: it is passed over."""
+    root = tmp_path / "study"
+    run_dir = write_run(root, POINTNAV, "plugin-run", finished=True)
+    cfg = json.loads((run_dir / "config.json").read_text())
+    (run_dir / "config.json").write_text(json.dumps(cfg | {"curriculum": "not-installed-here"}))
+    assert twin_plan(SPEC, new(POINTNAV), [root]) == (new(POINTNAV), False)
+
+
 def test_a_twin_being_trained_is_waited_for_and_a_stale_one_is_not(tmp_path):
     root = tmp_path / "study"
     twin = write_run(root, POINTNAV, "pointnav-elsewhere", finished=False)

@@ -61,10 +61,7 @@ def run_settings(cfg: RunConfig) -> dict[str, Any]:
     return cfg.settings() | {key: getattr(cfg.preset, key) for key in PRESET_OPTIONS}
 
 
-def _training(settings: dict[str, Any]) -> dict[str, Any]:
-    """The settings that decide training: all but ``UNCHECKED``, and the curriculum scale where the curriculum's
-    goals do not depend on it (a PointNav cell of a ``--curriculum-scale`` study reuses a plain PointNav run)."""
-    ignored = UNCHECKED if uses_scale(settings["curriculum"]) else (*UNCHECKED, "curriculum_scale")
+def _training(settings: dict[str, Any], ignored: tuple[str, ...]) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if k not in ignored}
 
 
@@ -82,13 +79,16 @@ def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
 def find_twin(want: dict[str, Any], name: str, roots: list[Path]) -> Twin | None:
     """The run (other than ``name`` in the first root) whose settings equal ``want`` but for its name and
     benchmark, finished ones first; ``want`` holds a cell's settings as ``run_settings`` gives them."""
-    training = _training(want)
+    # the settings that do not decide training: UNCHECKED, and the curriculum scale where the cell's curriculum's
+    # goals do not depend on it (a PointNav cell of a --curriculum-scale study reuses a plain PointNav run)
+    ignored = UNCHECKED if uses_scale(want["curriculum"]) else (*UNCHECKED, "curriculum_scale")
+    training = _training(want, ignored)
     found: list[Twin] = []
     for i, root in enumerate(roots):
         for run_dir, cfg in _configs(root):
             if i == 0 and run_dir.name == name or cfg.init:
                 continue  # the cell itself; a fine-tune's twin would need its start checked too
             have = run_settings(cfg)
-            if _training({k: have.get(k) for k in want}) == training:
+            if _training({k: have.get(k) for k in want}, ignored) == training:
                 found.append(Twin(run_dir, (run_dir / "metrics.json").is_file()))
     return max(found, key=lambda t: t.finished, default=None)
