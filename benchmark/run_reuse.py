@@ -40,21 +40,26 @@ def resolve_trained_by(value: str, root: Path) -> Path:
     return run_dir.resolve()
 
 
-def training_preset(cfg: RunConfig, scale_matters: bool) -> dict[str, Any]:
-    """The preset's numbers that decide a run's training: all of them, but the curriculum scale where it does not
-    matter (a curriculum whose goals do not depend on it: PointNav, WP-N; ``curricula.uses_scale``)."""
-    numbers = cfg.preset.to_dict()
-    return numbers if scale_matters else {k: v for k, v in numbers.items() if k != "curriculum_scale"}
+def unchecked(curriculum: str) -> tuple[str, ...]:
+    """The settings that do not decide the training of a ``curriculum`` run: ``UNCHECKED``, and the preset's
+    curriculum scale where the curriculum's goals do not depend on it (PointNav, WP-N: ``curricula.uses_scale``)."""
+    return UNCHECKED if uses_scale(curriculum) else (*UNCHECKED, "curriculum_scale")
 
 
 def same_settings(cfg: RunConfig, other: RunConfig) -> list[str]:
-    """The settings (by option name, the preset's as one) in which two runs would train differently (the
-    curriculum scale counts as ``cfg``'s curriculum says: ``other``'s may be one this process does not know)."""
+    """The settings (by option name, the preset's as one) in which two runs would train differently (what counts
+    is decided by ``cfg``'s curriculum: ``other``'s may be one this process does not know)."""
+    ignored = unchecked(cfg.curriculum)
     mine, theirs = cfg.settings(), other.settings()
-    differ = [k for k in mine if k not in UNCHECKED and mine[k] != theirs[k]]
-    matters = uses_scale(cfg.curriculum)
-    presets_differ = training_preset(cfg, matters) != training_preset(other, matters)
+    differ = [k for k in mine if k not in ignored and mine[k] != theirs[k]]
+    presets_differ = _preset_numbers(cfg, ignored) != _preset_numbers(other, ignored)
     return differ + (["preset"] if presets_differ and "preset" not in differ else [])
+
+
+def _preset_numbers(cfg: RunConfig, ignored: tuple[str, ...]) -> dict[str, Any]:
+    """The preset as a dict, less the preset numbers in ``ignored`` (its own name is compared as ``preset``)."""
+    skip = set(ignored) - set(UNCHECKED)
+    return {k: v for k, v in cfg.preset.to_dict().items() if k not in skip}
 
 
 def _homes(cfg: RunConfig) -> tuple[dict[str, Any], ...]:

@@ -335,8 +335,8 @@ def write_reports(spec: StudySpec, root: Path, results: Sequence[RunResult]) -> 
             f"Transfer to {transfer_scene(spec.task, spec.scene)} (its benchmark's held-out episodes): "
             "TL-SWP fine-tunes the best "
             f"{TRANSFER_CURRICULUM} run above; scratch trains {TRANSFER_CURRICULUM} there from a random "
-            "policy, and scratch-pointnav plain PointNav, at the same budget; the paired column compares each row "
-            f"with {spec.transfer_reference()} on the same episodes.",
+            f"policy, and {scratch_label(BASELINE_CURRICULUM)} plain PointNav, at the same budget; the paired column "
+            f"compares each row with {spec.transfer_reference()} on the same episodes.",
             markdown_table(table_head("scratch"), table_rows(spec, results, transfer=True)),
             *transfer_against_pointnav(spec, results),
         ]

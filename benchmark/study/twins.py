@@ -22,9 +22,8 @@ from agents.policy import latest_checkpoint
 from astarnav_core.errors import AstarNavError
 from benchmark.presets import PRESET_OPTIONS
 from benchmark.run_config import RunConfig, load_run_config
-from benchmark.run_reuse import UNCHECKED  # a twin differs from its cell in these alone
+from benchmark.run_reuse import unchecked  # a twin differs from its cell in these alone
 from benchmark.rundir import alive, runs_dir
-from curricula import uses_scale
 
 ACTIVE_S = 1800.0  # a twin without a heartbeat, written to within this many seconds, is being trained
 
@@ -79,9 +78,7 @@ def _configs(root: Path) -> list[tuple[Path, RunConfig]]:
 def find_twin(want: dict[str, Any], name: str, roots: list[Path]) -> Twin | None:
     """The run (other than ``name`` in the first root) whose settings equal ``want`` but for its name and
     benchmark, finished ones first; ``want`` holds a cell's settings as ``run_settings`` gives them."""
-    # the settings that do not decide training: UNCHECKED, and the curriculum scale where the cell's curriculum's
-    # goals do not depend on it (a PointNav cell of a --curriculum-scale study reuses a plain PointNav run)
-    ignored = UNCHECKED if uses_scale(want["curriculum"]) else (*UNCHECKED, "curriculum_scale")
+    ignored = unchecked(want["curriculum"])  # a PointNav cell of a --curriculum-scale study reuses plain PointNav
     training = _training(want, ignored)
     found: list[Twin] = []
     for i, root in enumerate(roots):
