@@ -230,3 +230,49 @@ def test_the_archive_keeps_each_home_sets_vae_before_its_caches_are_built(tmp_pa
     cells = [RunCell(c, spec.run_name(c), "new") for c in spec.cells()]
     assert study_mod._run_phase(spec, tmp_path, cells, 1, False, "cpu", 0, lambda: order.append("kept")) == []
     assert order == ["vae x1", "kept", "caches x1", 2, "vae x2", "kept", "caches x2", 2]
+
+
+def test_a_saved_homes_study_narrows_to_fewer_counts_only_while_the_dropped_cells_have_no_runs(tmp_path):
+    """A grid the budget cannot finish ends on fewer home counts; its transfer moves to the largest one kept."""
+    from benchmark.rundir import run_path
+    from benchmark.study.archive import open_archive
+
+    spec = homes_spec(tmp_path, homes="1,2,4", transfer=True)
+    save_spec(spec, tmp_path)
+    x4 = spec.run_name(next(c for c in spec.cells() if c.homes == 4))
+    run_path(tmp_path, x4).mkdir(parents=True)
+    with pytest.raises(StudyError, match=f"--homes 1,2: data root .* has 1 run.*first: {x4}.*keep --homes 1,2,4"):
+        resolve_spec("gen", tmp_path, homes="1,2")
+    run_path(tmp_path, x4).rmdir()
+    narrowed = resolve_spec("gen", tmp_path, homes="1,2")
+    assert narrowed.homes == (1, 2) and narrowed.transfer and narrowed.cells() == spec.cells()[:4]
+    assert [(c.label, c.scene) for c in narrowed.transfer_cells()][:2] == [
+        ("tl-swp10 x1", "quantico-3"),
+        ("tl-swp10 x2", "quantico-3"),
+    ]
+    with pytest.raises(StudyError, match="was made with --homes 1,2,4, not 1,2,4,8"):
+        resolve_spec("gen", tmp_path, homes="1,2,4,8")  # more counts: only a new study name
+    archive = open_archive(tmp_path / "archive", spec)
+    write_json(archive / "study.json", spec.to_dict())
+    (archive / "runs" / x4).mkdir(parents=True)
+    with pytest.raises(StudyError, match=f"--archive .* has 1 run.*first: {x4}"):
+        open_archive(archive, narrowed)
+    (archive / "runs" / x4).rmdir()
+    assert open_archive(archive, narrowed) == archive
+
+
+def test_a_row_that_becomes_a_transfer_source_is_archived_again_with_its_checkpoint(tmp_path):
+    from benchmark.rundir import run_path
+    from benchmark.study.archive import archived
+
+    wide = homes_spec(tmp_path, homes="1,2,4", transfer=True)
+    narrow = dataclasses.replace(wide, homes=(1, 2))
+    cell = next(c for c in wide.cells() if c.label == "swp10 x2")
+    name = wide.run_name(cell)
+    write_json(run_path(tmp_path, name) / "manifest.json", {"checkpoint": "checkpoints/model_9.pt"})
+    write_json(tmp_path / "archive" / "runs" / name / "metrics.json", {})
+    assert archived(tmp_path / "archive", wide, tmp_path, cell)  # no transfer starts from x2 of 1,2,4
+    assert not archived(tmp_path / "archive", narrow, tmp_path, cell)  # x2 is the largest count now
+    (tmp_path / "archive" / "runs" / name / "checkpoints").mkdir()
+    (tmp_path / "archive" / "runs" / name / "checkpoints" / "model_9.pt").write_bytes(b"ckpt")
+    assert archived(tmp_path / "archive", narrow, tmp_path, cell)

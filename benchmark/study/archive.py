@@ -35,7 +35,7 @@ from benchmark.rundir import run_path
 from leaderboard.errors import LeaderboardError
 from scene_import.pins import sha256_file
 
-from .spec import Cell, StudyError, StudySpec, cell_benchmark, study_dir
+from .spec import Cell, StudyError, StudySpec, cell_benchmark, narrow_homes, study_dir
 
 ROOT_TOKEN = "${DATA_ROOT}"
 RUN_JSON = ("config.json", "metrics.json", "manifest.json")
@@ -78,6 +78,8 @@ def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
     except OutputRefused as exc:
         raise StudyError(f"--archive {folder}: {exc}") from None
     saved = archived_spec(path)
+    if spec is not None and saved is not None and saved.homes and set(spec.homes) < set(saved.homes):
+        saved = narrow_homes(saved, spec.homes, lambda run: (path / "runs" / run).exists(), f"--archive {folder}")
     differ = [] if spec is None or saved is None else [k for k, v in spec.to_dict().items() if saved.to_dict()[k] != v]
     if differ and differ != ["transfer"]:  # --transfer adds two runs after the grid and changes none of it
         raise StudyError(
@@ -106,7 +108,7 @@ def _copy(src: Path, dest: Path) -> None:
 
 def _scenes(spec: StudySpec) -> list[str]:
     """The homes of the study's one-home runs (each with its own VAE)."""
-    return list(dict.fromkeys(c.scene for c in [*spec.cells(), *spec.transfer_cells()] if c.homes == 1))
+    return list(dict.fromkeys(c.scene for c in spec.all_cells() if c.homes == 1))
 
 
 def _shared_vaes(spec: StudySpec, root: Path) -> list[Path]:
@@ -163,7 +165,7 @@ def save_baselines(archive: Path, spec: StudySpec, root: Path) -> None:
     from leaderboard.privileged import BASELINES
     from leaderboard.store import default_db_path
 
-    benches = {b for c in [*spec.cells(), *spec.transfer_cells()] if (b := cell_benchmark(spec, c, root))}
+    benches = {b for c in spec.all_cells() if (b := cell_benchmark(spec, c, root))}
     if not benches or not default_db_path(root).is_file():
         return
     kinds = set(BASELINES)
@@ -174,6 +176,26 @@ def save_baselines(archive: Path, spec: StudySpec, root: Path) -> None:
                 if not dest.is_file():
                     dest.parent.mkdir(parents=True, exist_ok=True)
                     write_entry(dest, exported_entry(store, sub), root)
+
+
+def archived(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> bool:
+    """Whether the archive holds the cell's finished run, with its checkpoint when a transfer run starts from
+    its row (a row that became a source after it was archived, e.g. by a narrower ``--homes``, is saved again)."""
+    name = spec.run_name(cell)
+    dest = archive / "runs" / name
+    if not (dest / "metrics.json").is_file():
+        return False
+    return not transfer_source(spec, cell) or (dest / run_checkpoint(run_path(root, name))).is_file()
+
+
+def transfer_source(spec: StudySpec, cell: Cell) -> bool:
+    """Whether a transfer run of the study starts from the cell's row (its checkpoint is archived)."""
+    return cell.label in {c.init_from for c in spec.transfer_cells()}
+
+
+def run_checkpoint(run_dir: Path) -> str:
+    """The finished run's checkpoint, relative to its folder (its manifest names it)."""
+    return json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
 
 
 def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
@@ -195,8 +217,8 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
         entry = board_entry(run_dir, bench, root) if bench else None
         if entry is not None:
             write_entry(tmp / BOARD_FILE, entry, root)
-        if cell.label in {c.init_from for c in spec.transfer_cells()}:
-            ckpt = json.loads((run_dir / "manifest.json").read_text())["checkpoint"]
+        if transfer_source(spec, cell):
+            ckpt = run_checkpoint(run_dir)
             (tmp / ckpt).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(run_dir / ckpt, tmp / ckpt)
     return dest
@@ -228,9 +250,7 @@ def save_all(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) 
     save_baselines(archive, spec, root)
     for cell in cells:
         name = spec.run_name(cell)
-        if (run_path(root, name) / "metrics.json").is_file() and not (
-            archive / "runs" / name / "metrics.json"
-        ).is_file():
+        if (run_path(root, name) / "metrics.json").is_file() and not archived(archive, spec, root, cell):
             save_run(archive, spec, root, cell)
     save_report(archive, spec, root)
 
@@ -315,7 +335,7 @@ def restore_baselines(archive: Path, root: Path) -> list[str]:
 def restore(archive: Path, spec: StudySpec, root: Path) -> list[str]:
     """Everything the archive holds that the data root lacks: VAEs, then runs with their entries."""
     lines = restore_inputs(archive, spec, root) + restore_baselines(archive, root)
-    for cell in [*spec.cells(), *spec.transfer_cells()]:
+    for cell in spec.all_cells():
         line = restore_run(archive, spec, root, cell)
         if line:
             lines.append(line)

@@ -107,7 +107,7 @@ def collect(spec: StudySpec, root: Path) -> list[RunResult]:
     """The study's finished runs (``metrics.json`` written), grid then transfer, with their sample efficiency."""
     navmaps: dict[str, Any] = {}
     out = []
-    for cell in [*spec.cells(), *spec.transfer_cells()]:
+    for cell in spec.all_cells():
         name = spec.run_name(cell)
         run_dir = run_path(root, name)
         if not (run_dir / "metrics.json").is_file():
@@ -200,7 +200,7 @@ def table_rows(spec: StudySpec, results: Sequence[RunResult], transfer: bool = F
         paired, reference, against = comparisons(grid), BASELINE_CURRICULUM, "PointNav"
     rows = []
     labels = [c.label for c in spec.transfer_cells()] if transfer else list(spec.curricula)
-    curriculum_of = {c.label: c.curriculum for c in [*spec.cells(), *spec.transfer_cells()]}
+    curriculum_of = {c.label: c.curriculum for c in spec.all_cells()}
     n_seeds = 1 if transfer else len(spec.seeds)
     for cur in labels:
         runs = by.get(cur, [])

@@ -8,6 +8,7 @@ folder made with other settings is refused, naming the setting that differs.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from astarnav_core.atomic import write_json
 from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
 from benchmark.presets import PRESET_OPTIONS, get_preset
+from benchmark.rundir import run_path
 from curricula import CURRICULA, curriculum_names
 from scene_import.families import scenes_label
 
@@ -171,6 +173,10 @@ class StudySpec:
         ]
         return [*fine_tunes, *scratch]
 
+    def all_cells(self) -> list[Cell]:
+        """The grid's cells, then the transfer's."""
+        return [*self.cells(), *self.transfer_cells()]
+
     def transfer_reference(self) -> str:
         """The transfer row every TL-SWP row is paired with: SWP-10 from scratch in the same home (the paper's)."""
         return scratch_label(TRANSFER_CURRICULUM)
@@ -234,10 +240,31 @@ def check_new_spec(spec: StudySpec) -> None:
             "--transfer fine-tunes a one-home grid's best run on its benchmark's other home: "
             "give it without --benchmark, or with --homes"
         )
-    cells = [*spec.cells(), *spec.transfer_cells()]
+    cells = spec.all_cells()
     check_trainable(dict.fromkeys(h for c in cells for h in c.training))
     for cell in cells:  # a run name the settings make too long is refused now, not after the first runs
         check_name(spec.run_name(cell), "run name")
+
+
+def dropped_runs(old: StudySpec, new: StudySpec) -> list[str]:
+    """The run names of ``old``'s cells (grid and transfer) that ``new`` does not have."""
+    keep = {new.run_name(c) for c in new.all_cells()}
+    return [name for c in old.all_cells() if (name := old.run_name(c)) not in keep]
+
+
+def narrow_homes(saved: StudySpec, homes: tuple[int, ...], has_run: Callable[[str], bool], where: str) -> StudySpec:
+    """``saved`` with fewer home counts (``--homes`` a subset of the saved ones), so that a study the budget
+    cannot finish still ends, with its transfer on the largest count kept. Refused when ``where`` (a data root
+    or an archive; ``has_run`` asks it) holds a run of a cell the narrower grid drops: nothing made is lost."""
+    narrowed = replace(saved, homes=homes)
+    made = [name for name in dropped_runs(saved, narrowed) if has_run(name)]
+    if made:
+        raise StudyError(
+            f"--homes {','.join(map(str, homes))}: {where} has {len(made)} run(s) of the cells that drops "
+            f"(first: {made[0]}); keep --homes {','.join(map(str, saved.homes))}, or move those runs away"
+        )
+    check_new_spec(narrowed)
+    return narrowed
 
 
 def study_dir(root: Path, name: str) -> Path:
@@ -326,6 +353,8 @@ def resolve_spec(
             raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run, and study {name!r} has none")
         saved = replace(saved, transfer=True)
         check_new_spec(saved)
+    if "homes" in given and saved.homes and set(given["homes"]) < set(saved.homes):
+        saved = narrow_homes(saved, given["homes"], lambda run: run_path(root, run).exists(), f"data root {root}")
     if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
         given["budget"] = get_preset(given["preset"]).budget
     for key, value in given.items():

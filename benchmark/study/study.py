@@ -96,7 +96,7 @@ def run_study(
     grid = [classify(spec, root, c) for c in spec.cells()]
     save_spec(spec, root)
     t0 = time.time()
-    all_cells = [*spec.cells(), *spec.transfer_cells()]
+    all_cells = spec.all_cells()
     keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
     failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep, reuse)
     ran = [c for c in grid if c.status != "done"]
