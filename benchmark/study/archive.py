@@ -180,12 +180,16 @@ def save_baselines(archive: Path, spec: StudySpec, root: Path) -> None:
 
 def archived(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> bool:
     """Whether the archive holds the cell's finished run, with its checkpoint when a transfer run starts from
-    its row (a row that became a source after it was archived, e.g. by a narrower ``--homes``, is saved again)."""
+    its row (a row that became a source after it was archived, by ``--transfer`` or a narrower ``--homes``, is
+    saved again while the data root has the checkpoint)."""
     name = spec.run_name(cell)
     dest = archive / "runs" / name
     if not (dest / "metrics.json").is_file():
         return False
-    return not transfer_source(spec, cell) or (dest / run_checkpoint(run_path(root, name))).is_file()
+    if not transfer_source(spec, cell):
+        return True
+    ckpt = run_checkpoint(run_path(root, name))
+    return (dest / ckpt).is_file() or not (run_path(root, name) / ckpt).is_file()  # none here to add
 
 
 def transfer_source(spec: StudySpec, cell: Cell) -> bool:
