@@ -272,7 +272,50 @@ def test_a_row_that_becomes_a_transfer_source_is_archived_again_with_its_checkpo
     write_json(run_path(tmp_path, name) / "manifest.json", {"checkpoint": "checkpoints/model_9.pt"})
     write_json(tmp_path / "archive" / "runs" / name / "metrics.json", {})
     assert archived(tmp_path / "archive", wide, tmp_path, cell)  # no transfer starts from x2 of 1,2,4
-    assert not archived(tmp_path / "archive", narrow, tmp_path, cell)  # x2 is the largest count now
+    assert archived(tmp_path / "archive", narrow, tmp_path, cell)  # x2 is a source now, but no checkpoint to add
+    (run_path(tmp_path, name) / "checkpoints").mkdir()
+    (run_path(tmp_path, name) / "checkpoints" / "model_9.pt").write_bytes(b"ckpt")
+    assert not archived(tmp_path / "archive", narrow, tmp_path, cell)  # the data root has it: saved again
     (tmp_path / "archive" / "runs" / name / "checkpoints").mkdir()
     (tmp_path / "archive" / "runs" / name / "checkpoints" / "model_9.pt").write_bytes(b"ckpt")
     assert archived(tmp_path / "archive", narrow, tmp_path, cell)
+
+
+def test_a_best_transfer_source_without_its_checkpoint_is_trained_again_before_the_transfer(tmp_path):
+    """Runs restored from an archive made before ``--transfer`` kept checkpoints: the best one is trained again
+    (here it then ranks below the other seed, which has its checkpoint, and that one is the source)."""
+    from benchmark.rundir import run_path
+    from benchmark.study.study import transfer_sources
+
+    spec = homes_spec(tmp_path, seeds="2", transfer=True)
+    runs = {c.label + f"/s{c.seed}": spec.run_name(c) for c in spec.cells() if c.curriculum == "swp10"}
+
+    def finish(name, spl, checkpoint=True):
+        write_json(run_path(tmp_path, name) / "metrics.json", {"test": {"spl": spl, "success": spl}})
+        write_json(run_path(tmp_path, name) / "manifest.json", {"checkpoint": "checkpoints/model_9.pt"})
+        if checkpoint:
+            (run_path(tmp_path, name) / "checkpoints").mkdir(exist_ok=True)
+            (run_path(tmp_path, name) / "checkpoints" / "model_9.pt").write_bytes(b"w")
+
+    finish(runs["swp10 x1/s0"], 0.5)
+    finish(runs["swp10 x1/s1"], 0.7, checkpoint=False)  # the best x1 run, restored without its checkpoint
+    finish(runs["swp10 x2/s0"], 0.6)
+    finish(runs["swp10 x2/s1"], 0.4, checkpoint=False)  # not a best run: left alone
+    trained = []
+
+    def phase(cells):
+        trained.extend((c.name, c.status) for c in cells)
+        for c in cells:
+            finish(c.name, 0.45)  # trained again, it now ranks below seed 0
+        return []
+
+    best, retrained, failures = transfer_sources(spec, tmp_path, phase)
+    assert trained == [(runs["swp10 x1/s1"], "restart")] and [c.name for c in retrained] == [runs["swp10 x1/s1"]]
+    assert failures == [] and {k: b.run for k, b in best.items()} == {
+        "swp10 x1": runs["swp10 x1/s0"],
+        "swp10 x2": runs["swp10 x2/s0"],
+    }
+    finish(runs["swp10 x2/s0"], 0.6, checkpoint=False)
+    (run_path(tmp_path, runs["swp10 x2/s0"]) / "checkpoints" / "model_9.pt").unlink()
+    best, retrained, failures = transfer_sources(spec, tmp_path, lambda cells: ["failed"])
+    assert failures == ["failed"] and [c.name for c in retrained] == [runs["swp10 x2/s0"]]

@@ -145,8 +145,7 @@ def board_entry(run_dir: Path, bench: str, root: Path) -> dict[str, Any] | None:
     """The run's leaderboard entry on ``bench`` as a pending result (``leaderboard.pending``), or None."""
     from leaderboard import Store
 
-    manifest = json.loads((run_dir / "manifest.json").read_text())
-    sha = sha256_file(run_dir / manifest["checkpoint"])
+    sha = sha256_file(run_dir / run_checkpoint(run_dir))
     with Store.open(root) as store:
         sub = store.find_submission(sha, bench)
         return None if sub is None else exported_entry(store, sub)

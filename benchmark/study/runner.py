@@ -43,7 +43,7 @@ _PR_SET_PDEATHSIG = 1
 @dataclass
 class RunCell:
     """A study cell and what its run folder holds: ``done``, ``resume`` or ``new`` (``init``: a run to start
-    from); ``restart``: a started run to drop and start again from its finished twin's training."""
+    from); ``restart``: a run to drop and start again (from its finished twin's training, with ``trained_by``)."""
 
     cell: Cell
     name: str
@@ -262,9 +262,9 @@ def execute_cells(
                     waiting.append(cell)
                     continue
                 reused = f" (the training of {cell.trained_by} reused)" if cell.trained_by else ""
-                if cell.status == "restart":  # its partial training repeats the finished twin's: dropped
+                if cell.status == "restart":  # its partial training repeats the finished twin's, or is trained again
                     shutil.rmtree(run_path(root, cell.name))
-                    reused += ", its own partial training dropped"
+                    reused += ", its own partial training dropped" if cell.trained_by else " (trained again)"
                 log = open(logs / f"{cell.name}.log", "a", buffering=1)
                 log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {cell.status}: {cell.name}{reused}\n")
                 child_env = env

@@ -14,10 +14,10 @@ from tqdm import tqdm
 
 from benchmark.rundir import run_path
 
-from .archive import restore, save_all
+from .archive import restore, run_checkpoint, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
 from .homes_report import grid_results, homes_points, plot_homes
-from .report import best_run, collect, write_reports
+from .report import RunResult, best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
 from .spec import StudyError, StudySpec, cell_benchmark, save_spec, study_dir
 
@@ -98,17 +98,22 @@ def run_study(
     t0 = time.time()
     all_cells = spec.all_cells()
     keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
-    failures = _run_phase(spec, root, grid, jobs, progress, device, gpus, keep, reuse)
+
+    def phase(cells: list[RunCell]) -> list[str]:
+        return _run_phase(spec, root, cells, jobs, progress, device, gpus, keep, reuse)
+
+    failures = phase(grid)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
-        results = collect(spec, root)
-        best = {c.init_from: best_run(results, c.init_from) for c in spec.transfer_cells() if c.init_from}
-        phase = [
+        best, retrained, failures = transfer_sources(spec, root, phase)
+        ran += retrained
+    if spec.transfer and not failures:
+        cells = [
             classify(spec, root, c, init=best[c.init_from].run if c.init_from and best[c.init_from] else None)
             for c in spec.transfer_cells()
         ]
-        failures = _run_phase(spec, root, phase, jobs, progress, device, gpus, keep, reuse)
-        ran += [c for c in phase if c.status != "done"]
+        failures = phase(cells)
+        ran += [c for c in cells if c.status != "done"]
     out = write_all(spec, root)
     keep()
     if failures:
@@ -117,6 +122,29 @@ def run_study(
             "again to retry):\n" + "\n".join(failures)
         )
     return {"files": out, "runs": len(grid) + len(spec.transfer_cells()), "ran": len(ran), "seconds": time.time() - t0}
+
+
+def transfer_sources(
+    spec: StudySpec, root: Path, phase: Callable[[list[RunCell]], list[str]]
+) -> tuple[dict[str, RunResult | None], list[RunCell], list[str]]:
+    """The best finished run of each row a transfer run starts from; the runs ``phase`` trained again on the way,
+    and its failures. A best run without its checkpoint (restored from an archive made before ``--transfer``
+    kept them) is trained again from scratch, its seed's training repeated, until every best run has one."""
+    retrained: list[RunCell] = []
+    for _ in range(len(spec.seeds) + 1):  # a run trained again may rank below another seed without a checkpoint
+        results = collect(spec, root)
+        best = {c.init_from: best_run(results, c.init_from) for c in spec.transfer_cells() if c.init_from}
+        lost = [b for b in best.values() if b and not (b.run_dir / run_checkpoint(b.run_dir)).is_file()]
+        if not lost:
+            break
+        for b in lost:
+            tqdm.write(f"{b.run}: the best {b.curriculum} run has no checkpoint to fine-tune; training it again")
+        again = [RunCell(b.cell, b.run, "restart") for b in lost]
+        retrained += again
+        failures = phase(again)
+        if failures:
+            return best, retrained, failures
+    return best, retrained, []
 
 
 def typical_run(root: Path, cells: list[RunCell]) -> str:
@@ -151,7 +179,7 @@ def _run_phase(
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(
         f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
-        f"{sum(c.status == 'resume' for c in todo)} to resume, {sum(c.status == 'new' for c in todo)} "
+        f"{sum(c.status == 'resume' for c in todo)} to resume, {sum(c.status != 'resume' for c in todo)} "
         f"to start ({jobs} at a time){typical_run(root, cells)}"
     )
     if not todo:
