@@ -192,9 +192,11 @@ def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benc
     for where in (root, tmp_path / "other"):  # the study's runs are child processes: the data root defines it
         write_json(where / "benchmarks" / f"{BENCH.name}.json", dataclasses.asdict(BENCH))
     argv = ["study", "gen", "--preset", "smoke", "--curricula", "swp10", "--seeds", "1", "--scene", "quantico-1"]
-    argv += ["--homes", "1,2", "--benchmark", BENCH.name, "--transfer", "--archive", str(archive)]
+    argv += ["--homes", "1,2", "--benchmark", BENCH.name, "--transfer", "--archive", str(archive), "--jobs", "2"]
     assert cli_main([*argv, "--data-root", str(root)]) == 0
     out = capsys.readouterr().out
+    assert "preparing quantico-1, quantico-2 ahead on an idle core" in out  # beside the 1-home run
+    assert "preparing quantico-3 ahead on an idle core" in out  # the transfer home, beside the 2-home run
     assert "| 1 | swp10 | 1/1 |" in out and "| 2 | swp10 | 1/1 |" in out and "homes: " in out
     assert "| tl-swp10 x2 | best swp10 x2 run |" in out and "| scratch-swp10 | random policy |" in out
     run_two = root / "runs" / f"pointnav-swp10-quantico-1-2-smoke-s0-on-{BENCH.name}"

@@ -231,8 +231,10 @@ def execute_cells(
     device: str = "cpu",
     gpus: int = 0,
     reuse: list[Path] | None = None,
+    on_idle: Callable[[], None] | None = None,
 ) -> list[str]:
-    """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success. Returns
+    """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success, and
+    ``on_idle()`` whenever a run is going and no cell waits for the free slot (``.prepare_ahead``). Returns
     failure messages. On ``cuda`` each run sees one of the ``gpus`` GPUs (``CUDA_VISIBLE_DEVICES``), the least
     busy one. A new cell whose twin (in ``root`` or a ``reuse`` data root) has finished reuses its training; one
     whose twin is being trained waits for it, behind the other cells."""
@@ -281,6 +283,8 @@ def execute_cells(
                 if device == "cuda":
                     gpu_of[proc.pid] = gpu
                 running.append((cell, proc, log, time.time()))
+            if on_idle is not None and running and len(running) < jobs and not (queue or waiting):
+                on_idle()
             label = "running " + ", ".join(c.label for c, *_ in running)
             label += f"; waiting for the twins of {', '.join(c.label for c in waiting)}" if waiting else ""
             if label != shown:  # redraw only when the set of running cells changes (the bar goes to a log)

@@ -17,9 +17,10 @@ from benchmark.rundir import run_path
 from .archive import restore, run_checkpoint, save_all
 from .figures import PATH_AGENTS, plot_curves, plot_paths
 from .homes_report import grid_results, homes_points, plot_homes
+from .prepare_ahead import PrepareAhead
 from .report import RunResult, best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
-from .spec import StudyError, StudySpec, cell_benchmark, save_spec, study_dir
+from .spec import Cell, StudyError, StudySpec, cell_benchmark, save_spec, study_dir
 
 
 def path_agents(spec: StudySpec, root: Path) -> dict[str, dict[str, Any]]:
@@ -99,10 +100,10 @@ def run_study(
     all_cells = spec.all_cells()
     keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
 
-    def phase(cells: list[RunCell]) -> list[str]:
-        return _run_phase(spec, root, cells, jobs, progress, device, gpus, keep, reuse)
+    def phase(cells: list[RunCell], then: Cell | None = None) -> list[str]:
+        return _run_phase(spec, root, cells, jobs, progress, device, gpus, keep, reuse, then)
 
-    failures = phase(grid)
+    failures = phase(grid, then=spec.transfer_cells()[0] if spec.transfer else None)
     ran = [c for c in grid if c.status != "done"]
     if spec.transfer and not failures:
         best, retrained, failures = transfer_sources(spec, root, phase)
@@ -173,9 +174,11 @@ def _run_phase(
     gpus: int,
     keep: Callable[[], None],
     reuse: list[Path] | None = None,
+    then: Cell | None = None,
 ) -> list[str]:
     """Prepare the shared inputs of the unfinished cells' scenes, then run them, calling ``keep`` (the
-    archive's update) after each finished run; returns failure messages."""
+    archive's update) after each finished run; returns failure messages. While a set's last runs leave a core
+    idle, the next set's inputs (``then``'s after the last set: the next phase's) are prepared on it."""
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(
         f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
@@ -190,10 +193,33 @@ def _run_phase(
         keep()
 
     failures: list[str] = []
-    for homes in dict.fromkeys(c.cell.training for c in todo):  # one set of homes at a time, prepared first
-        group = [c for c in todo if c.cell.training == homes]
-        prepare_shared(spec, root, group[0].cell, jobs, vae_ready=keep)
-        failures += execute_cells(
-            spec, group, root, jobs, on_done=done, progress=progress, device=device, gpus=gpus, reuse=reuse
-        )
+    sets = list(dict.fromkeys(c.cell.training for c in todo))  # one set of homes at a time, prepared first
+    firsts = [next(c.cell for c in todo if c.cell.training == homes) for homes in sets]
+    ahead = None
+    try:
+        for k, homes in enumerate(sets):
+            group = [c for c in todo if c.cell.training == homes]
+            if ahead is not None:
+                ahead.wait()
+            prepare_shared(spec, root, firsts[k], jobs, vae_ready=keep)
+            following = firsts[k + 1] if k + 1 < len(firsts) else then
+            ahead = PrepareAhead(spec, root, following) if following is not None and jobs > 1 else None
+            failures += execute_cells(
+                spec,
+                group,
+                root,
+                jobs,
+                on_done=done,
+                progress=progress,
+                device=device,
+                gpus=gpus,
+                reuse=reuse,
+                on_idle=ahead.start if ahead is not None else None,
+            )
+    except BaseException:  # interrupted: the next set is prepared again next time
+        if ahead is not None:
+            ahead.stop()
+        raise
+    if ahead is not None:  # the next phase starts with what it made (a failed set ends the study: not waited for)
+        ahead.stop() if failures else ahead.wait()
     return failures
