@@ -78,7 +78,7 @@ def test_a_studys_curriculum_scale_is_every_runs_and_named(tmp_path):
     save_spec(spec, tmp_path)
     with pytest.raises(StudyError, match="was made with --curriculum-scale 0.12"):
         resolve_spec("big", tmp_path, curriculum_scale=0.2)
-    with pytest.raises(StudyError, match="--curriculum-scale -1.0: must be a positive number"):
+    with pytest.raises(StudyError, match="--curriculum-scale: curriculum scale -1.0 must be a positive number"):
         resolve_spec("neg", tmp_path, curriculum_scale=-1.0)
 
 

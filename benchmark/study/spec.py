@@ -19,7 +19,8 @@ from astarnav_core.errors import AstarNavError
 from astarnav_core.paths import check_name
 from benchmark.presets import PRESET_OPTIONS, get_preset
 from benchmark.rundir import run_path
-from curricula import CURRICULA, curriculum_names
+from curricula import CURRICULA, CurriculumError, curriculum_names
+from curricula.schedules import check_scale
 from scene_import.families import scenes_label
 
 from .homes import home_set, parse_homes, scenes_as_homes
@@ -331,9 +332,10 @@ def resolve_spec(
             raise StudyError(f"--lattice-spacing {lattice_spacing}: must be > 0 (metres)")
         given["lattice_spacing"] = float(lattice_spacing)
     if curriculum_scale is not None:
-        if not 0 < curriculum_scale < float("inf"):
-            raise StudyError(f"--curriculum-scale {curriculum_scale}: must be a positive number")
-        given["curriculum_scale"] = float(curriculum_scale)
+        try:
+            given["curriculum_scale"] = check_scale(curriculum_scale)
+        except CurriculumError as exc:
+            raise StudyError(f"--curriculum-scale: {exc}") from None
     if saved is None:
         p = given.get("preset", "cpu")
         spec = StudySpec(
