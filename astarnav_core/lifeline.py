@@ -15,8 +15,9 @@ WATCH_INTERVAL_S = 1.0
 EXIT_CODE = 128 + signal.SIGTERM  # what dying of the parent-death signal would report
 
 
-def _arm_parent_death_signal() -> bool:
-    """Ask Linux to send this process SIGTERM when its parent dies; False where prctl is not available."""
+def arm_parent_death_signal() -> bool:
+    """Ask Linux to send this process SIGTERM when its parent dies; False where prctl is not available. Also a
+    ``subprocess.Popen`` ``preexec_fn``: the child is armed between fork and exec."""
     if not sys.platform.startswith("linux"):
         return False
     with contextlib.suppress(OSError, AttributeError):
@@ -37,7 +38,7 @@ def die_with_parent(parent_pid: int, interval_s: float = WATCH_INTERVAL_S) -> No
     Linux's parent-death signal does it at once; a daemon thread that polls the parent pid is the fallback
     elsewhere (and covers a parent that died before the signal was armed: then the child exits now).
     """
-    _arm_parent_death_signal()
+    arm_parent_death_signal()
     if os.getppid() != parent_pid:
         os._exit(EXIT_CODE)
     threading.Thread(target=_watch_parent, args=(parent_pid, interval_s), daemon=True, name="parent-watch").start()

@@ -18,18 +18,16 @@ The number of processes is checked before anything runs: at least 1, at most ``o
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import json
 import os
-import signal
 import sys
 from collections.abc import Iterator
 
 from astarnav_core.errors import AstarNavError
+from astarnav_core.lifeline import arm_parent_death_signal
 
 LAUNCHER_PID = "ASTARNAV_LAUNCHER_PID"  # set for the workers: the process they must die with
 WORKER_ARGV = "ASTARNAV_WORKER_ARGV"  # the workers' command line (JSON list), read by benchmark.worker
-_PR_SET_PDEATHSIG = 1
 
 
 def in_job() -> bool:
@@ -75,18 +73,12 @@ def check_world(nproc: int | None, world_size: int, resumed: int | None = None) 
         )
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to SIGTERM this process when its parent dies (best effort: without glibc it outlives it)."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 def die_with_launcher() -> None:
     """In a worker that ``launch`` started: SIGTERM when the command dies; exit now if it already has."""
     pid = os.environ.get(LAUNCHER_PID)
     if not pid:
         return
-    _die_with_parent()
+    arm_parent_death_signal()
     if str(os.getppid()) != pid:  # the command died before the death signal was armed
         os._exit(143)
 

@@ -18,6 +18,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from astarnav_core.lifeline import arm_parent_death_signal
+
 from .spec import Cell, StudySpec, study_dir
 
 
@@ -28,12 +30,9 @@ class PrepareAhead:
         self.spec, self.root, self.cell = spec, Path(root), cell
         self.log = study_dir(root, spec.name) / "logs" / f"prepare-{'-'.join(cell.training)}.log"
         self.proc: subprocess.Popen | None = None
-        self.t0 = 0.0
 
     def start(self) -> None:
         """Start the child (at most once); its output goes to ``logs/prepare-HOMES.log``."""
-        from .runner import _die_with_parent
-
         if self.proc is not None:
             return
         self.log.parent.mkdir(parents=True, exist_ok=True)
@@ -41,8 +40,7 @@ class PrepareAhead:
         argv += ["--study", self.spec.name, "--cell", self.cell.label]
         with open(self.log, "a", buffering=1) as log:
             log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} preparing {', '.join(self.cell.training)}\n")
-            self.proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
-        self.t0 = time.time()
+            self.proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, preexec_fn=arm_parent_death_signal)
         tqdm.write(f"preparing {', '.join(self.cell.training)} ahead on an idle core (log {self.log})")
 
     def wait(self) -> None:

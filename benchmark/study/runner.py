@@ -10,11 +10,8 @@ trained waits for it.
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -26,6 +23,7 @@ from typing import Any
 from tqdm import tqdm
 
 from astarnav_core.errors import AstarNavError
+from astarnav_core.lifeline import arm_parent_death_signal
 from benchmark.presets import PRESET_OPTIONS, ExperimentPreset, get_preset, option_flag
 from benchmark.run_config import DEFAULT_ENV_ID, RunConfig, load_run_config
 from benchmark.run_reuse import check_same_training
@@ -37,7 +35,6 @@ from .twins import find_twin, run_settings
 
 POLL_S = 1.0
 TWIN_POLL_S = 60.0  # how often the cells waiting for their twins look again
-_PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -207,12 +204,6 @@ def prepare_shared(
             tqdm.write(f"baseline {line}")
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Ask Linux to SIGTERM this child when the study dies; without glibc (not Linux) children outlive it."""
-    with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 def _log_tail(path: Path, lines: int = 6) -> str:
     try:
         text = path.read_text(errors="replace").replace("\r", "\n")
@@ -278,7 +269,7 @@ def execute_cells(
                     stdout=log,
                     stderr=subprocess.STDOUT,
                     env=child_env,
-                    preexec_fn=_die_with_parent,
+                    preexec_fn=arm_parent_death_signal,
                 )
                 if device == "cuda":
                     gpu_of[proc.pid] = gpu

@@ -261,7 +261,7 @@ def narrow_homes(saved: StudySpec, homes: tuple[int, ...], has_run: Callable[[st
     made = [name for name in dropped_runs(saved, narrowed) if has_run(name)]
     if made:
         raise StudyError(
-            f"--homes {','.join(map(str, homes))}: {where} has {len(made)} run(s) of the cells that drops "
+            f"--homes {','.join(map(str, homes))}: {where} has {len(made)} run(s) of the cells it would drop "
             f"(first: {made[0]}); keep --homes {','.join(map(str, saved.homes))}, or move those runs away"
         )
     check_new_spec(narrowed)
