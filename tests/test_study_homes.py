@@ -139,6 +139,11 @@ def test_table_pairs_within_a_home_count_and_against_one_home(tmp_path):
     assert [(p.curriculum, p.homes) for p in points] == [("pointnav", 1), ("swp10", 1), ("pointnav", 2)]
     out = plot_homes(points, tmp_path / "homes.png", "gen")
     assert out.stat().st_size > 10_000
+    with_oracle = plot_homes(points, tmp_path / "oracle.png", "gen", oracle=0.99)  # the ceiling, a grey line
+    assert with_oracle.read_bytes() != out.read_bytes()
+    from benchmark.study.study import benchmark_oracle
+
+    assert benchmark_oracle(BENCH.name, tmp_path) is None  # no board yet: no line
 
 
 def history(level: float, episodes: int = 400) -> dict[str, list[float]]:

@@ -112,11 +112,20 @@ def homes_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]
     return rows
 
 
-def plot_homes(points: Sequence[HomesPoint], path: Path, title: str = "", counts: Sequence[int] = ()) -> Path:
+def plot_homes(
+    points: Sequence[HomesPoint],
+    path: Path,
+    title: str = "",
+    counts: Sequence[int] = (),
+    oracle: float | None = None,
+) -> Path:
     """SPL against the number of training homes, one colour per curriculum: solid on the test homes (never
     trained in), dashed on the training homes; bars: 95% t interval across seeds. The x axis shows ``counts``
-    (the study's home counts, finished or not); the curricula sit a little apart so their bars stay apart."""
+    (the study's home counts, finished or not); the curricula sit a little apart so their bars stay apart.
+    ``oracle``: the A* oracle's SPL on the test homes, a grey line (the ceiling)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    if oracle is not None:
+        ax.axhline(oracle, color="0.5", linestyle=":", label=f"A* oracle, test homes ({oracle:.3f})")
     curricula = list(dict.fromkeys(p.curriculum for p in points))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, cur in enumerate(curricula):

@@ -59,8 +59,22 @@ def write_all(spec: StudySpec, root: Path) -> dict[str, Path]:
     out["paths"] = plot_paths(navmap, path_agents(spec, root), folder / "paths.png")
     if spec.homes:
         points = homes_points(grid_results(spec, results))
-        out["homes"] = plot_homes(points, folder / "homes.png", f"study {spec.name}", spec.homes)
+        oracle = benchmark_oracle(spec.benchmark, root) if spec.benchmark else None
+        out["homes"] = plot_homes(points, folder / "homes.png", f"study {spec.name}", spec.homes, oracle)
     return out
+
+
+def benchmark_oracle(bench: str, root: Path) -> float | None:
+    """The A* oracle's SPL on ``bench`` from the data root's board (None without a full oracle entry)."""
+    from leaderboard import Store
+    from leaderboard.headroom import headroom
+    from leaderboard.ranking import leaderboard
+    from leaderboard.store import default_db_path
+
+    if not default_db_path(root).is_file():
+        return None
+    with Store.open(root) as store:
+        return headroom(leaderboard(store, bench), bench).oracle_spl
 
 
 def run_study(
