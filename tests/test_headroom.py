@@ -37,7 +37,11 @@ def test_headroom_is_the_oracle_minus_the_mean_of_plain_pointnav_runs(tmp_path, 
     assert room.plain_runs == 2 and room.oracle_spl == pytest.approx(oracle)
     assert room.value == pytest.approx(oracle - np.mean(plain))
     assert room.line().startswith(f"headroom {oracle - np.mean(plain):+.3f} SPL: A* oracle {oracle:.3f}")
-    assert "(mean of 2 runs)" in room.line()
+    assert "(mean of 2 runs)" in room.line() and "training homes" not in room.line()
+    four = add(store, "plain-x4", "7", manifest(curriculum="pointnav", preset="cpu", trained_on=list("wxyz")), 0.9, 0.9)
+    room = headroom(leaderboard(store, BENCH), BENCH)  # trained in 4 homes: beside the figure, not in it
+    assert room.plain_runs == 2 and room.value == pytest.approx(oracle - np.mean(plain))
+    assert room.line().endswith(f"; plain PointNav {four:.3f} in 4 training homes (1 run)")
     store.close()
     # the CLI table shows it under the benchmark's entries
     assert cli_main(["leaderboard", "--db", str(tmp_path / "lb.sqlite")]) == 0
