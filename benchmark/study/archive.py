@@ -35,7 +35,7 @@ from benchmark.rundir import run_path
 from leaderboard.errors import LeaderboardError
 from scene_import.pins import sha256_file
 
-from .spec import Cell, StudyError, StudySpec, cell_benchmark, narrow_homes, study_dir
+from .spec import Cell, StudyError, StudySpec, cell_benchmark, load_spec, narrow_homes, study_dir
 
 ROOT_TOKEN = "${DATA_ROOT}"
 RUN_JSON = ("config.json", "metrics.json", "manifest.json")
@@ -78,7 +78,7 @@ def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
     except OutputRefused as exc:
         raise StudyError(f"--archive {folder}: {exc}") from None
     saved = archived_spec(path)
-    if spec is not None and saved is not None and saved.homes and set(spec.homes) < set(saved.homes):
+    if spec is not None and saved is not None:
         saved = narrow_homes(saved, spec.homes, lambda run: (path / "runs" / run).exists(), f"--archive {folder}")
     differ = [] if spec is None or saved is None else [k for k, v in spec.to_dict().items() if saved.to_dict()[k] != v]
     if differ and differ != ["transfer"]:  # --transfer adds two runs after the grid and changes none of it
@@ -94,8 +94,7 @@ def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
 
 def archived_spec(folder: Path) -> StudySpec | None:
     """The settings an archive was made with (None: a new archive)."""
-    path = Path(folder) / "study.json"
-    return StudySpec.from_dict(json.loads(path.read_text())) if path.is_file() else None
+    return load_spec(Path(folder) / "study.json")
 
 
 def _copy(src: Path, dest: Path) -> None:

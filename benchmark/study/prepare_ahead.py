@@ -10,7 +10,6 @@ made and only checks them; a child that failed costs nothing but its time (the s
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -20,7 +19,7 @@ from tqdm import tqdm
 
 from astarnav_core.lifeline import arm_parent_death_signal
 
-from .spec import Cell, StudySpec, study_dir
+from .spec import Cell, StudySpec, load_spec, study_dir
 
 
 class PrepareAhead:
@@ -56,7 +55,10 @@ class PrepareAhead:
         """Stop the child (the study was interrupted): what it had built whole stays, the rest is built again."""
         if self.proc is not None and self.proc.poll() is None:
             self.proc.terminate()
-            self.proc.wait(30)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
         self.proc = None
 
 
@@ -69,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--study", required=True)
     parser.add_argument("--cell", required=True)
     args = parser.parse_args(argv)
-    spec = StudySpec.from_dict(json.loads((study_dir(args.data_root, args.study) / "study.json").read_text()))
-    cell = next((c for c in spec.all_cells() if c.label == args.cell), None)
+    spec = load_spec(study_dir(args.data_root, args.study) / "study.json")
+    cell = next((c for c in spec.all_cells() if c.label == args.cell), None) if spec else None
     if cell is None:
         parser.error(f"study {args.study!r} has no cell {args.cell!r}")
     prepare_shared(spec, args.data_root, cell, 1)

@@ -257,6 +257,8 @@ def narrow_homes(saved: StudySpec, homes: tuple[int, ...], has_run: Callable[[st
     """``saved`` with fewer home counts (``--homes`` a subset of the saved ones), so that a study the budget
     cannot finish still ends, with its transfer on the largest count kept. Refused when ``where`` (a data root
     or an archive; ``has_run`` asks it) holds a run of a cell the narrower grid drops: nothing made is lost."""
+    if not saved.homes or not set(homes) < set(saved.homes):
+        return saved  # not fewer counts: compared as any other setting
     narrowed = replace(saved, homes=homes)
     made = [name for name in dropped_runs(saved, narrowed) if has_run(name)]
     if made:
@@ -294,7 +296,7 @@ def resolve_spec(
     ``scenes`` (``FAMILY:A-B``) is ``scene`` FAMILY-A with ``homes`` B-A+1.
     """
     saved_path = study_dir(root, name) / "study.json"
-    saved = StudySpec.from_dict(json.loads(saved_path.read_text())) if saved_path.is_file() else None
+    saved = load_spec(saved_path)
     given: dict[str, Any] = {}
     if curricula is not None:
         given["curricula"] = parse_curricula(curricula)
@@ -355,7 +357,7 @@ def resolve_spec(
             raise StudyError(f"--transfer fine-tunes the best {TRANSFER_CURRICULUM} run, and study {name!r} has none")
         saved = replace(saved, transfer=True)
         check_new_spec(saved)
-    if "homes" in given and saved.homes and set(given["homes"]) < set(saved.homes):
+    if "homes" in given:
         saved = narrow_homes(saved, given["homes"], lambda run: run_path(root, run).exists(), f"data root {root}")
     if "preset" in given and "budget" not in given and given["preset"] != saved.preset:
         given["budget"] = get_preset(given["preset"]).budget
@@ -369,6 +371,11 @@ def resolve_spec(
                 f"({saved_path}): drop --{flag(key)} to continue it, or start a new study name"
             )
     return saved
+
+
+def load_spec(path: Path) -> StudySpec | None:
+    """The settings saved in ``path`` (a ``study.json``); None when there is none."""
+    return StudySpec.from_dict(json.loads(path.read_text())) if path.is_file() else None
 
 
 def save_spec(spec: StudySpec, root: Path) -> Path:

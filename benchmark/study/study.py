@@ -207,17 +207,16 @@ def _run_phase(
         keep()
 
     failures: list[str] = []
-    sets = list(dict.fromkeys(c.cell.training for c in todo))  # one set of homes at a time, prepared first
-    firsts = [next(c.cell for c in todo if c.cell.training == homes) for homes in sets]
+    sets = dict.fromkeys(c.cell.training for c in todo)  # one set of homes at a time, prepared first
+    groups = [[c for c in todo if c.cell.training == homes] for homes in sets]
+    following = [g[0].cell for g in groups[1:]] + [then]  # what to prepare ahead beside each set's last runs
     ahead = None
     try:
-        for k, homes in enumerate(sets):
-            group = [c for c in todo if c.cell.training == homes]
+        for group, after in zip(groups, following, strict=True):
             if ahead is not None:
                 ahead.wait()
-            prepare_shared(spec, root, firsts[k], jobs, vae_ready=keep)
-            following = firsts[k + 1] if k + 1 < len(firsts) else then
-            ahead = PrepareAhead(spec, root, following) if following is not None and jobs > 1 else None
+            prepare_shared(spec, root, group[0].cell, jobs, vae_ready=keep)
+            ahead = PrepareAhead(spec, root, after) if after is not None and jobs > 1 else None
             failures += execute_cells(
                 spec,
                 group,
