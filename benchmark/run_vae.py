@@ -16,7 +16,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tqdm import tqdm
+
 from agents.perception import TwinEncoder, collect, make_config, read_vae_info, train_vae, train_vae_on_homes, vae_path
+from agents.perception.checkpoint import unfinished
+from agents.perception.resume import discard_resume_state
 from astarnav_core.errors import AstarNavError
 from benchmark.presets import ExperimentPreset
 from benchmark.scene_spec import scenes_label
@@ -58,7 +62,7 @@ def prepare_vae(
     """The run's VAE, collected and trained (fine-tuned from ``source`` when it is another scene's) when missing
     or ``rebuild``; refuses a VAE of another width or scene."""
     path = run_vae_path(bundle, preset, source)
-    if rebuild or not path.is_file():
+    if needs_training(path, rebuild):
         cfg = make_config(preset.vae_preset, **preset.vae_overrides.given())
         collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
         train_vae(bundle, cfg, out=path, init=source)
@@ -69,6 +73,20 @@ def prepare_vae(
             f"scene {bundle.name!r} is {bundle.sha256[:12]})"
         )
     return path, encoder
+
+
+def needs_training(path: Path, rebuild: bool) -> bool:
+    """Whether the VAE at ``path`` is to be trained: missing, ``rebuild`` (which also forgets an unfinished
+    training's state), or a checkpoint of an interrupted training written before those were kept apart (said)."""
+    if rebuild:
+        discard_resume_state(path)
+        return True
+    if not path.is_file():
+        return True
+    why = unfinished(path)
+    if why:
+        tqdm.write(f"VAE {path}: {why}; training it again")
+    return bool(why)
 
 
 def load_checked(path: Path, preset: ExperimentPreset) -> TwinEncoder:
@@ -109,7 +127,7 @@ def prepare_shared_vae(
     """The VAE of several homes: each home's views collected as for one home, one VAE trained on their union
     (when missing, or ``rebuild``); one of other homes is refused, naming the difference and ``--rebuild``."""
     path = shared_vae_path(root, preset, tuple(b.name for b in bundles))
-    if rebuild or not path.is_file():
+    if needs_training(path, rebuild):
         cfg = make_config(preset.vae_preset, **preset.vae_overrides.given())
         for bundle in bundles:
             collect(bundle, cfg.width, cfg.points, seed=cfg.seed)

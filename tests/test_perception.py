@@ -252,3 +252,64 @@ def test_perf_rows():
     assert [r["unit"] for r in rows] == ["images/s", "images/s", "pairs/s"]
     assert all(r["value"] > 0 and r["size"] == "64x64 batch 16" for r in rows)
     assert rows[2]["value"] < min(rows[0]["value"], rows[1]["value"])
+
+
+class Interrupted(Exception):
+    """Stands for a kill in the middle of training."""
+
+
+def test_killed_training_resumes_to_the_same_weights(home, trained, tmp_path, monkeypatch):
+    """Until training ends the checkpoint path stays empty (its state to resume from lies beside it); started
+    again, it resumes there and ends with the weights and losses of a run never interrupted."""
+    from agents.perception import train as train_module
+    from agents.perception.resume import resume_path
+
+    views = trained[0]
+    cfg = make_config("cpu", **{**TINY, "iterations": 6, "checkpoint_every": 3})
+    whole = train_vae(home, cfg, views=views, out=tmp_path / "whole.safetensors", progress=False)
+
+    out = tmp_path / "killed.safetensors"
+    real, calls = train_module.twin_loss, []
+
+    def dies_at_iteration_5(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 5:
+            raise Interrupted
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "twin_loss", dies_at_iteration_5)
+    with pytest.raises(Interrupted):
+        train_vae(home, cfg, views=views, out=out, progress=False)
+    assert not out.exists() and resume_path(out).is_file()  # no half-trained model where a trained one belongs
+    monkeypatch.setattr(train_module, "twin_loss", real)
+
+    resumed = train_vae(home, cfg, views=views, out=out, progress=False)
+    assert not resume_path(out).exists()
+    assert resumed.losses == whole.losses and len(resumed.losses) == 6
+    got, want = read_vae_checkpoint(out)[0], read_vae_checkpoint(whole.checkpoint)[0]
+    assert all(torch.equal(got[k], want[k]) for k in want)
+
+    other = make_config("cpu", **{**TINY, "iterations": 6, "checkpoint_every": 3, "lr": 1e-3})
+    monkeypatch.setattr(train_module, "twin_loss", dies_at_iteration_5)
+    calls.clear()
+    with pytest.raises(Interrupted):
+        train_vae(home, other, views=views, out=tmp_path / "third.safetensors", progress=False)
+    monkeypatch.setattr(train_module, "twin_loss", real)
+    fresh = train_vae(home, cfg, views=views, out=tmp_path / "third.safetensors", progress=False)
+    assert fresh.losses == whole.losses  # a state saved for other settings is not resumed
+
+
+def test_checkpoint_of_an_interrupted_training_is_refused(home, trained, tmp_path):
+    """A VAE file written mid-training (before training state was kept apart) is refused by the loader, and a
+    run trains it again instead of reading it."""
+    from agents.perception import TwinVAE, save_checkpoint
+    from benchmark.run_vae import needs_training
+
+    cfg = make_config("cpu", **{**TINY, "iterations": 600})
+    stale = tmp_path / "stale.safetensors"
+    save_checkpoint(stale, TwinVAE(cfg), {"scene": home.name, "iteration": 200})
+    with pytest.raises(CheckpointError, match="stopped at iteration 200 of 600"):
+        TwinEncoder.load(stale)
+    assert needs_training(stale, rebuild=False)
+    assert not needs_training(trained[1].checkpoint, rebuild=False)
+    assert needs_training(tmp_path / "missing.safetensors", rebuild=False)

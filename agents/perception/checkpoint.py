@@ -71,9 +71,30 @@ def read_vae_info(path: str | Path) -> dict[str, Any]:
     return _read(path, tensors=False)[2]
 
 
+def unfinished_reason(cfg: VAEConfig, info: dict[str, Any]) -> str:
+    """'' for a checkpoint of a finished training (or one that does not say); else how far its training got."""
+    it = info.get("iteration")
+    if isinstance(it, int) and it < cfg.iterations:
+        return f"its training stopped at iteration {it} of {cfg.iterations}"
+    return ""
+
+
+def unfinished(path: str | Path) -> str:
+    """Why the checkpoint at ``path`` is not a finished model ('' when it is): a VAE written before unfinished
+    training was kept apart (``resume.py``) may hold an interrupted run's weights."""
+    return unfinished_reason(*_read(path, tensors=False)[1:])
+
+
 def load_model(path: str | Path, expect: VAEConfig | None = None) -> tuple[TwinVAE, dict[str, Any]]:
-    """A ``TwinVAE`` from a checkpoint; with ``expect``, refuse one of another preset or architecture."""
+    """A ``TwinVAE`` from a checkpoint; with ``expect``, refuse one of another preset or architecture. A
+    checkpoint of an interrupted training is refused, naming the way out."""
     tensors, cfg, info = read_vae_checkpoint(path)
+    why = unfinished_reason(cfg, info)
+    if why:
+        raise CheckpointError(
+            f"VAE {path}: {why}, so it is not a trained model (written before unfinished training was kept "
+            "apart); delete it, and a run or `benchmark vae train` trains it again"
+        )
     if expect is not None and not cfg.same_architecture(expect):
         raise CheckpointError(
             f"{path}: checkpoint of preset {cfg.preset!r} ({cfg.width}px, channels {list(cfg.channels)}, "

@@ -20,6 +20,7 @@ from .dataset import HELD_OUT_EVERY, ViewSet, concat_views, load_views
 from .errors import CheckpointError, DatasetError, TrainingError
 from .grid import save_recon_grid
 from .model import TwinVAE, vae_loss
+from .resume import ResumeState, discard_resume_state, load_resume_state, save_resume_state
 
 LOG_EVERY = 10
 
@@ -100,8 +101,9 @@ def train_vae(
 ) -> TrainResult:
     """Train (or fine-tune from ``init``) the twin VAE of ``bundle`` and write checkpoint, grid and logs.
 
-    A checkpoint is written atomically every ``cfg.checkpoint_every`` iterations and at the end, so a
-    crash leaves the last one whole; a NaN loss stops training with a TrainingError.
+    The checkpoint is written atomically once training ends; every ``cfg.checkpoint_every`` iterations the state
+    to resume from is saved beside it (``resume.py``), so a killed run started again goes on where it stopped.
+    A NaN loss stops training with a TrainingError.
     """
     cfg = cfg.replace(scene_sha256=bundle.sha256)
     views = load_views(bundle, cfg.width) if views is None else views
@@ -127,6 +129,32 @@ def train_vae_on_homes(bundles: list[SceneBundle], cfg: VAEConfig, out: Path, pr
     info = {"homes": homes, "views": len(views), "init": None}
     names = ", ".join(b.name for b in bundles)
     return fit_vae(cfg.replace(scene_sha256=""), views, Path(out), names, f"homes {names}", info, None, progress)
+
+
+def resume_training(
+    out: Path,
+    cfg: VAEConfig,
+    info: dict,
+    views: int,
+    model: TwinVAE,
+    opt: torch.optim.Optimizer,
+    gen: torch.Generator,
+    result: TrainResult,
+    progress: bool,
+) -> int:
+    """Restore an interrupted training of ``out`` (weights, optimizer, random states, losses) when its saved
+    state matches; the first iteration to run (1 when starting afresh)."""
+    state, note = load_resume_state(out, cfg, info, views)
+    if note and progress:
+        tqdm.write(f"vae {out.name}: {note}")
+    if state is None:
+        return 1
+    model.load_state_dict(state.model)
+    opt.load_state_dict(state.optimizer)
+    gen.set_state(state.generator)
+    torch.set_rng_state(state.rng)
+    result.losses = list(state.losses)
+    return state.iteration + 1
 
 
 def fit_vae(
@@ -163,12 +191,15 @@ def fit_vae(
     log_dir = out.parent / "tb" / out.stem
     grid = out.with_name(f"{out.stem}_recon.png")
     result = TrainResult(checkpoint=out, grid=grid, log_dir=log_dir)
+    first = resume_training(out, cfg, info, len(views), model, opt, gen, result, progress)
     start, running = time.time(), math.nan
     with (
         SummaryWriter(log_dir=str(log_dir)) as writer,
-        tqdm(total=cfg.iterations, desc=f"vae {title} {cfg.preset}", unit="it", disable=not progress) as bar,
+        tqdm(
+            total=cfg.iterations, initial=first - 1, desc=f"vae {title} {cfg.preset}", unit="it", disable=not progress
+        ) as bar,
     ):
-        for it in range(1, cfg.iterations + 1):
+        for it in range(first, cfg.iterations + 1):
             x_rgb, x_depth = train.batch(torch.randint(len(train), (cfg.batch_size,), generator=gen))
             loss, parts = twin_loss(model, x_rgb, x_depth, cfg.kl_weight)
             value = loss.item()
@@ -192,7 +223,14 @@ def fit_vae(
                 result.held_out = held_out_errors(model, held, train)
                 for k, v in result.held_out.items():
                     writer.add_scalar(f"held_out/{k}", v, it)
+            if it == cfg.iterations:  # only a finished model at ``out``: "the file exists" means "trained"
                 save_checkpoint(out, model, {**info, "iteration": it, "held_out": result.held_out})
+                discard_resume_state(out)
+            elif it % cfg.checkpoint_every == 0:
+                state = ResumeState(
+                    it, model.state_dict(), opt.state_dict(), gen.get_state(), torch.get_rng_state(), result.losses
+                )
+                save_resume_state(out, cfg, info, len(views), state)
     result.seconds = time.time() - start
     pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
     save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{title} {cfg.preset}")
