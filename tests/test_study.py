@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from astarnav_core.atomic import write_json
 from benchmark.cli import main as cli_main
 from benchmark.study import StudyError, parse_curricula, parse_seeds, resolve_spec
 from benchmark.study.archive import portable
@@ -406,3 +407,23 @@ def test_an_archived_baseline_the_board_cannot_take_is_named_and_the_boards_own_
     assert line.startswith("baseline entry bench-v1-random not restored: ")
     with Store.open(tmp_path / "other") as store:
         assert [s["checkpoint_sha256"] for s in store.submissions()] == ["b" * 64]
+
+
+def test_an_archived_vae_whose_training_stopped_midway_is_not_restored_and_its_runs_are_refused(tmp_path):
+    """Older versions wrote a VAE's interim checkpoints at its path, so an interrupted training left a file the
+    study then read as trained. The archive neither keeps nor restores one, and refuses runs that read it."""
+    from agents.perception import TwinVAE, make_config, save_checkpoint
+    from benchmark.study.archive import check_trained
+
+    archive = tmp_path / "kept"
+    vae = archive / "scenes" / "home-0" / "vae" / "cpu.safetensors"
+    vae.parent.mkdir(parents=True)
+    save_checkpoint(vae, TwinVAE(make_config("cpu", width=32, iterations=600)), {"iteration": 200})
+    assert check_trained(archive, vae, "home-0/cpu.safetensors") is False  # no run read it: skipped
+    run = archive / "runs" / "pointnav-pointnav-home-0-cpu-s0"
+    run.mkdir(parents=True)
+    write_json(run / "config.json", {"vae": "${DATA_ROOT}/scenes/home-0/vae/cpu.safetensors"})
+    with pytest.raises(StudyError, match=r"iteration 200 of 600.*pointnav-pointnav-home-0-cpu-s0"):
+        check_trained(archive, vae, "home-0/cpu.safetensors")
+    save_checkpoint(vae, TwinVAE(make_config("cpu", width=32, iterations=600)), {"iteration": 600})
+    assert check_trained(archive, vae, "home-0/cpu.safetensors") is True

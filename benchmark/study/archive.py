@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from agents.perception.checkpoint import unfinished
 from astarnav_core.atomic import atomic_dir, atomic_file, check_output_dir, mark_folder, write_json
 from astarnav_core.errors import OutputRefused
 from benchmark.rundir import run_path
@@ -227,13 +228,42 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
 
 
 def save_inputs(archive: Path, spec: StudySpec, root: Path) -> None:
-    """Keep the VAEs of the study's scenes (the cache is rebuilt from them; views and cache are not kept)."""
+    """Keep the trained VAEs of the study's scenes (the cache is rebuilt from them; views and cache are not
+    kept); one whose training stopped midway (written by an older version) is not kept."""
     for scene in _scenes(spec):
         for vae in sorted((Path(root) / "scenes" / scene / "vae").glob("*.safetensors")):
-            _copy(vae, archive / "scenes" / scene / "vae" / vae.name)
+            if not unfinished(vae):
+                _copy(vae, archive / "scenes" / scene / "vae" / vae.name)
     for vae in _shared_vaes(spec, root):
-        if vae.is_file():
+        if vae.is_file() and not unfinished(vae):
             _copy(vae, archive / "vaes" / vae.name)
+
+
+def readers(archive: Path, label: str) -> list[str]:
+    """The archived runs whose config reads the VAE ``label`` (``SCENE/FILE`` or a shared VAE's file name)."""
+    scene, _, name = label.rpartition("/")
+    tail = f"/scenes/{scene}/vae/{name}" if scene else f"/vaes/{name}"
+    found = []
+    for cfg in sorted((archive / "runs").glob("*/config.json")):
+        if str(json.loads(cfg.read_text()).get("vae") or "").endswith(tail):
+            found.append(cfg.parent.name)
+    return found
+
+
+def check_trained(archive: Path, vae: Path, label: str) -> bool:
+    """Whether the archived VAE is a trained model. One whose training stopped midway (an older version wrote
+    those at the VAE's path, and the study then read it as trained) is not restored; archived runs that read it
+    are refused, naming them, since their results are those of an untrained VAE."""
+    why = unfinished(vae)
+    if not why:
+        return True
+    runs = readers(archive, label)
+    if runs:
+        raise StudyError(
+            f"the archive's VAE {label} is not a trained model ({why}), and archived runs read it: "
+            f"{', '.join(runs)}. Remove those runs' folders and that VAE from {archive}; the study trains them again"
+        )
+    return False
 
 
 def save_report(archive: Path, spec: StudySpec, root: Path) -> None:
@@ -270,7 +300,7 @@ def restore_inputs(archive: Path, spec: StudySpec, root: Path) -> list[str]:
     pairs += [(archive / "vaes" / d.name, d, d.name) for d in _shared_vaes(spec, root)]
     done = []
     for vae, dest, label in pairs:
-        if not vae.is_file():
+        if not vae.is_file() or not check_trained(archive, vae, label):
             continue
         if dest.is_file() and sha256_file(dest) != sha256_file(vae):
             raise StudyError(
