@@ -313,3 +313,12 @@ def test_checkpoint_of_an_interrupted_training_is_refused(home, trained, tmp_pat
     assert needs_training(stale, rebuild=False)
     assert not needs_training(trained[1].checkpoint, rebuild=False)
     assert needs_training(tmp_path / "missing.safetensors", rebuild=False)
+
+
+def test_a_vae_no_better_than_the_mean_image_is_named(trained):
+    from agents.perception.train import unlearnt
+
+    assert unlearnt(trained[1].held_out) == []  # the trained one learnt both parts
+    bad = {"rgb_mse": 0.007, "rgb_mean_image_mse": 0.017, "depth_mse": 0.0164, "depth_mean_image_mse": 0.0133}
+    (line,) = unlearnt(bad)
+    assert "depth error 0.0164 is no better than the mean image's 0.0133" in line

@@ -81,6 +81,18 @@ def held_out_errors(model: TwinVAE, held: ViewTensors, train: ViewTensors, chunk
     return {k: v / len(held) for k, v in sums.items()}
 
 
+def unlearnt(held_out: dict[str, float]) -> list[str]:
+    """What a trained VAE failed to learn: a part whose held-out error is no better than the training views' mean
+    image (seen once at the cpu preset, in gibson-pleasant-0 at seed 0: depth 0.0164 against 0.0133, while seed 1
+    reached 0.0011). Its latents carry little of that part; another ``--seed`` may do better."""
+    return [
+        f"its held-out {part} error {held_out[f'{part}_mse']:.4f} is no better than the mean image's "
+        f"{held_out[f'{part}_mean_image_mse']:.4f}: it did not learn {part} (train it again with another seed)"
+        for part in ("rgb", "depth")
+        if f"{part}_mse" in held_out and held_out[f"{part}_mse"] >= held_out[f"{part}_mean_image_mse"]
+    ]
+
+
 def initial_model(cfg: VAEConfig, init: str | Path | None) -> TwinVAE:
     """A fresh model, or the weights of ``init`` (fine-tuning, e.g. from another scene)."""
     torch.manual_seed(cfg.seed)
@@ -232,6 +244,8 @@ def fit_vae(
                 )
                 save_resume_state(out, cfg, info, len(views), state)
     result.seconds = time.time() - start
+    for line in unlearnt(result.held_out):
+        tqdm.write(f"warning: VAE {out}: {line}")
     pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
     save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{title} {cfg.preset}")
     return result
