@@ -82,9 +82,8 @@ def held_out_errors(model: TwinVAE, held: ViewTensors, train: ViewTensors, chunk
 
 
 def unlearnt(held_out: dict[str, float]) -> list[str]:
-    """What a trained VAE failed to learn: a part whose held-out error is no better than the training views' mean
-    image (seen once at the cpu preset, in gibson-pleasant-0 at seed 0: depth 0.0164 against 0.0133, while seed 1
-    reached 0.0011). Its latents carry little of that part; another ``--seed`` may do better."""
+    """What a trained VAE failed to learn: each part whose held-out error is no better than the training views'
+    mean image. Its latents carry little of that part; another ``--seed`` may do better (docs/studies.md)."""
     return [
         f"its held-out {part} error {held_out[f'{part}_mse']:.4f} is no better than the mean image's "
         f"{held_out[f'{part}_mean_image_mse']:.4f}: it did not learn {part} (train it again with another seed)"
