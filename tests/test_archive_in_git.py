@@ -22,4 +22,6 @@ def test_archived_runs_are_committed_and_other_run_folders_are_not():
     run = "results/studies/some-study/runs/pointnav-swp10-quantico-0-cpu-s0"
     for name in ("metrics.json", "config.json", "history.csv", "manifest.json", "board.json.gz", "checkpoints/m.pt"):
         assert not ignored(f"{run}/{name}"), name
+    progress = "results/studies/some-study/progress/pointnav-swp10-quantico-0-cpu-s0"  # an unfinished run's
+    assert not ignored(f"{progress}/config.json") and not ignored(f"{progress}/checkpoints/model_40.pt")
     assert ignored("runs/pointnav-swp10-quantico-0-cpu-s0/metrics.json")  # a data root inside the checkout

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 from pathlib import Path
 
 from astarnav_core.errors import AstarNavError
@@ -143,6 +144,16 @@ def reuse_root(text: str) -> Path:
     return root
 
 
+def stop_on_sigterm() -> None:
+    """SIGTERM (a scheduler's or a session's end) stops the study as Ctrl-C does: its runs are stopped and the
+    archive keeps their progress, instead of the study dying with nothing kept."""
+
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+
+
 def handle(args: argparse.Namespace) -> int:
     from astarnav_core.paths import data_root
     from benchmark.study import resolve_spec, run_study, write_all
@@ -182,6 +193,7 @@ def handle(args: argparse.Namespace) -> int:
         if args.jobs > (os.cpu_count() or 1):
             print(f"warning: --jobs {args.jobs} is more than this machine's {os.cpu_count()} cores")
         reuse = [reuse_root(r) for r in args.reuse]
+        stop_on_sigterm()
         files = run_study(spec, root, args.jobs, device=args.device, archive=archive, reuse=reuse)["files"]
     print((files["table"]).read_text())
     for key in ("results", "curves", "paths", "homes", "html"):

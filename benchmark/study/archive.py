@@ -12,6 +12,7 @@ stopped, and the study's report as it stands:
     DIR/runs/<run>/board.json.gz        its leaderboard entry: the evaluator's per-episode results and paths
     DIR/runs/<run>/checkpoints/...      only for a row a transfer run starts from (TL-SWP's SWP-10)
     DIR/baselines/<bench>-<name>.json.gz the random and A* oracle entries on the study's benchmarks (headroom)
+    DIR/progress/<run>/config.json, checkpoints/model_N.pt  an unfinished run's newest checkpoint (``.progress``)
 
 Paths under the data root are written as ``${DATA_ROOT}/...``, and a run whose training another data root's run
 did (``trained_by``) names that run alone, so the archive names no machine. On a new data
@@ -25,7 +26,7 @@ from __future__ import annotations
 import gzip
 import json
 import shutil
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -36,38 +37,15 @@ from benchmark.rundir import run_path
 from leaderboard.errors import LeaderboardError
 from scene_import.pins import sha256_file
 
+from .portable import localised, portable, portable_run_json
+from .progress import restore_progress, save_progress
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, load_spec, narrow_homes, study_dir
 
-ROOT_TOKEN = "${DATA_ROOT}"
 RUN_JSON = ("config.json", "metrics.json", "manifest.json")
 RUN_FILES = ("history.csv",)
 REPORT_FILES = ("table.md", "results.csv", "curves.png", "paths.png", "homes.png")
 BOARD_FILE = "board.json.gz"
 BASELINE_DIR = "baselines"
-
-
-def _map_strings(obj: Any, fn: Callable[[str], str]) -> Any:
-    """``obj`` (JSON: dicts, lists, scalars) with ``fn`` applied to every string in it."""
-    if isinstance(obj, str):
-        return fn(obj)
-    if isinstance(obj, dict):
-        return {k: _map_strings(v, fn) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_map_strings(v, fn) for v in obj]
-    return obj
-
-
-def portable(obj: Any, root: Path) -> Any:
-    """``obj`` with every string that names a path under ``root`` rewritten as ``${DATA_ROOT}/...``."""
-    prefix = str(Path(root).resolve())
-    under = lambda t: t == prefix or t.startswith(prefix + "/")  # noqa: E731
-    return _map_strings(obj, lambda t: ROOT_TOKEN + t[len(prefix) :] if under(t) else t)
-
-
-def localised(obj: Any, root: Path) -> Any:
-    """The inverse of ``portable``: ``${DATA_ROOT}`` becomes ``root``."""
-    prefix = str(Path(root).resolve())
-    return _map_strings(obj, lambda t: prefix + t[len(ROOT_TOKEN) :] if t.startswith(ROOT_TOKEN) else t)
 
 
 def open_archive(folder: str | Path, spec: StudySpec | None = None) -> Path:
@@ -209,10 +187,7 @@ def save_run(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> Path:
     dest = archive / "runs" / name
     with atomic_dir(dest, "run", overwrite=True) as tmp:
         for fname in RUN_JSON:
-            data = portable(json.loads((run_dir / fname).read_text()), root)
-            if fname == "config.json" and not str(data.get("trained_by") or ROOT_TOKEN).startswith(ROOT_TOKEN):
-                data["trained_by"] = Path(data["trained_by"]).name  # another data root's run: named, not located
-            write_json(tmp / fname, data)
+            write_json(tmp / fname, portable_run_json(run_dir / fname, root))
         for fname in RUN_FILES:
             if (run_dir / fname).is_file():
                 shutil.copy2(run_dir / fname, tmp / fname)
@@ -278,12 +253,14 @@ def save_report(archive: Path, spec: StudySpec, root: Path) -> None:
 def save_all(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) -> None:
     """After a finished run: the inputs, the finished ``cells`` not archived yet (a finished run does not
     change; a restored one has no checkpoint to hash) and the report."""
+    cells = list(cells)
     save_inputs(archive, spec, root)
     save_baselines(archive, spec, root)
     for cell in cells:
         name = spec.run_name(cell)
         if (run_path(root, name) / "metrics.json").is_file() and not archived(archive, spec, root, cell):
             save_run(archive, spec, root, cell)
+    save_progress(archive, spec, root, cells)  # a run just archived drops its progress
     save_report(archive, spec, root)
 
 
@@ -365,10 +342,11 @@ def restore_baselines(archive: Path, root: Path) -> list[str]:
 
 
 def restore(archive: Path, spec: StudySpec, root: Path) -> list[str]:
-    """Everything the archive holds that the data root lacks: VAEs, then runs with their entries."""
+    """Everything the archive holds that the data root lacks: VAEs, then runs with their entries, and the
+    unfinished runs' progress (resumed by the study)."""
     lines = restore_inputs(archive, spec, root) + restore_baselines(archive, root)
     for cell in spec.all_cells():
-        line = restore_run(archive, spec, root, cell)
+        line = restore_run(archive, spec, root, cell) or restore_progress(archive, spec, root, cell)
         if line:
             lines.append(line)
     return lines

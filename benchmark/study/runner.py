@@ -35,6 +35,7 @@ from .twins import find_twin, run_settings
 
 POLL_S = 1.0
 TWIN_POLL_S = 60.0  # how often the cells waiting for their twins look again
+TICK_S = 300.0  # how often ``on_tick`` is called while runs go
 
 
 @dataclass
@@ -223,9 +224,11 @@ def execute_cells(
     gpus: int = 0,
     reuse: list[Path] | None = None,
     on_idle: Callable[[], None] | None = None,
+    on_tick: Callable[[], None] | None = None,
 ) -> list[str]:
-    """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success, and
-    ``on_idle()`` whenever a run is going and no cell waits for the free slot (``.prepare_ahead``). Returns
+    """Run ``cells`` (``jobs`` at a time) training on ``device``; ``on_done(cell)`` after each success,
+    ``on_idle()`` whenever a run is going and no cell waits for the free slot (``.prepare_ahead``), and
+    ``on_tick()`` every ``TICK_S`` while runs go and once they are stopped (the archive's progress). Returns
     failure messages. On ``cuda`` each run sees one of the ``gpus`` GPUs (``CUDA_VISIBLE_DEVICES``), the least
     busy one. A new cell whose twin (in ``root`` or a ``reuse`` data root) has finished reuses its training; one
     whose twin is being trained waits for it, behind the other cells."""
@@ -233,7 +236,7 @@ def execute_cells(
     logs.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "TQDM_MININTERVAL": "30", "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
     queue, running, failures, shown = list(cells), [], [], ""
-    roots, waiting, looked = [root, *(reuse or [])], [], time.time()
+    roots, waiting, looked, ticked = [root, *(reuse or [])], [], time.time(), time.time()
     gpu_of: dict[int, int] = {}  # child pid -> its GPU
     # no rate or time left: tqdm would extrapolate them from this session's runs, and one resumed near its end
     # or reusing another's training makes a day's grid look like minutes
@@ -276,6 +279,9 @@ def execute_cells(
                 running.append((cell, proc, log, time.time()))
             if on_idle is not None and running and len(running) < jobs and not (queue or waiting):
                 on_idle()
+            if on_tick is not None and running and time.time() - ticked >= TICK_S:
+                on_tick()
+                ticked = time.time()
             label = "running " + ", ".join(c.label for c, *_ in running)
             label += f"; waiting for the twins of {', '.join(c.label for c in waiting)}" if waiting else ""
             if label != shown:  # redraw only when the set of running cells changes (the bar goes to a log)
@@ -307,5 +313,7 @@ def execute_cells(
             except subprocess.TimeoutExpired:
                 proc.kill()
             log.close()
+        if on_tick is not None and running:
+            on_tick()
         bar.close()
     return failures

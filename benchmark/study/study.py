@@ -14,10 +14,11 @@ from tqdm import tqdm
 
 from benchmark.rundir import run_path
 
-from .archive import restore, run_checkpoint, save_all
+from .archive import restore, run_checkpoint, save_all, save_inputs
 from .figures import PATH_AGENTS, plot_curves, plot_paths
 from .homes_report import grid_results, homes_points, plot_homes
 from .prepare_ahead import PrepareAhead
+from .progress import save_progress
 from .report import RunResult, best_run, collect, write_reports
 from .runner import RunCell, classify, execute_cells, prepare_shared
 from .spec import Cell, StudyError, StudySpec, cell_benchmark, save_spec, study_dir
@@ -114,8 +115,14 @@ def run_study(
     all_cells = spec.all_cells()
     keep = (lambda: None) if archive is None else (lambda: save_all(archive, spec, root, all_cells))
 
+    def keep_progress() -> None:  # the unfinished runs' checkpoints, and the VAEs they trained (a TL fine-tune)
+        if archive is not None:
+            save_inputs(archive, spec, root)
+            for line in save_progress(archive, spec, root, all_cells):
+                tqdm.write(line)
+
     def phase(cells: list[RunCell], then: Cell | None = None) -> list[str]:
-        return _run_phase(spec, root, cells, jobs, progress, device, gpus, keep, reuse, then)
+        return _run_phase(spec, root, cells, jobs, progress, device, gpus, keep, reuse, then, keep_progress)
 
     failures = phase(grid, then=spec.transfer_cells()[0] if spec.transfer else None)
     ran = [c for c in grid if c.status != "done"]
@@ -189,9 +196,11 @@ def _run_phase(
     keep: Callable[[], None],
     reuse: list[Path] | None = None,
     then: Cell | None = None,
+    keep_progress: Callable[[], None] | None = None,
 ) -> list[str]:
     """Prepare the shared inputs of the unfinished cells' scenes, then run them, calling ``keep`` (the
-    archive's update) after each finished run; returns failure messages. While a set's last runs leave a core
+    archive's update) after each finished run and ``keep_progress`` (the unfinished runs') every few minutes;
+    returns failure messages. While a set's last runs leave a core
     idle, the next set's inputs (``then``'s after the last set: the next phase's) are prepared on it."""
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(
@@ -228,6 +237,7 @@ def _run_phase(
                 gpus=gpus,
                 reuse=reuse,
                 on_idle=ahead.start if ahead is not None else None,
+                on_tick=keep_progress,
             )
     except BaseException:  # interrupted: the next set is prepared again next time
         if ahead is not None:
