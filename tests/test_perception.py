@@ -318,7 +318,7 @@ def test_checkpoint_of_an_interrupted_training_is_refused(home, trained, tmp_pat
 def test_a_vae_no_better_than_the_mean_image_is_named(trained):
     from agents.perception.train import unlearnt
 
-    assert unlearnt(trained[1].held_out) == []  # the trained one learnt both parts
+    assert unlearnt(trained[1].held_out, 600) == []  # the trained one learnt both parts
     bad = {"rgb_mse": 0.007, "rgb_mean_image_mse": 0.017, "depth_mse": 0.0164, "depth_mean_image_mse": 0.0133}
-    (line,) = unlearnt(bad)
-    assert "depth error 0.0164 is no better than the mean image's 0.0133" in line
+    (line,) = unlearnt(bad, 600)
+    assert "depth error 0.0164 is no better than the mean image's 0.0133 after 600 iterations" in line

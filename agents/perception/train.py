@@ -81,12 +81,14 @@ def held_out_errors(model: TwinVAE, held: ViewTensors, train: ViewTensors, chunk
     return {k: v / len(held) for k, v in sums.items()}
 
 
-def unlearnt(held_out: dict[str, float]) -> list[str]:
-    """What a trained VAE failed to learn: each part whose held-out error is no better than the training views'
-    mean image. Its latents carry little of that part; another ``--seed`` may do better (docs/studies.md)."""
+def unlearnt(held_out: dict[str, float], iterations: int) -> list[str]:
+    """What a VAE trained ``iterations`` iterations failed to learn: each part whose held-out error is no better
+    than the training views' mean image. Its latents carry little of that part; more iterations (a larger
+    preset) or another seed may do better (docs/studies.md)."""
     return [
         f"its held-out {part} error {held_out[f'{part}_mse']:.4f} is no better than the mean image's "
-        f"{held_out[f'{part}_mean_image_mse']:.4f}: it did not learn {part} (train it again with another seed)"
+        f"{held_out[f'{part}_mean_image_mse']:.4f} after {iterations} iterations: its latents carry little {part} "
+        "(a larger preset or another seed may learn it)"
         for part in ("rgb", "depth")
         if f"{part}_mse" in held_out and held_out[f"{part}_mse"] >= held_out[f"{part}_mean_image_mse"]
     ]
@@ -243,7 +245,7 @@ def fit_vae(
                 )
                 save_resume_state(out, cfg, info, len(views), state)
     result.seconds = time.time() - start
-    for line in unlearnt(result.held_out):
+    for line in unlearnt(result.held_out, cfg.iterations):
         tqdm.write(f"warning: VAE {out}: {line}")
     pick = np.linspace(0, len(held) - 1, 8).round().astype(np.int64)
     save_recon_grid(grid, model, *held.batch(torch.from_numpy(pick)), title=f"{title} {cfg.preset}")
