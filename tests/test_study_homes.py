@@ -189,6 +189,28 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
     level = float(np.mean(np.linspace(0.0, 0.6, 400)[-200:]))  # scratch's final 200-episode SPL
     first = next(k for k in range(200, 401) if np.mean(np.linspace(0.0, 0.9, 400)[k - 200 : k]) >= level)
     assert rows["tl-swp10 x4"][6] == f"{first:,}" and int(rows["tl-swp10 x4"][6]) < int(rows["scratch-swp10"][6])
+    assert rows["tl-swp10 x4"][7] == "-"  # no run folder at hand: its VAE is not named
+
+
+def test_the_transfer_table_shows_each_runs_vae_against_the_mean_image(tmp_path):
+    """TL-SWP and scratch read different VAEs (fine-tuned against trained there): each row shows its VAE's
+    held-out errors beside the mean image's, read from the VAE the run's config names."""
+    from agents.perception.checkpoint import save_checkpoint
+    from agents.perception.config import VAE_PRESETS
+    from agents.perception.model import TwinVAE
+    from benchmark.study.homes_report import vae_errors
+
+    held = {"rgb_mse": 0.0076, "rgb_mean_image_mse": 0.0178, "depth_mse": 0.0164, "depth_mean_image_mse": 0.0133}
+    vae = tmp_path / "scenes" / "home" / "vae" / "smoke.safetensors"
+    vae.parent.mkdir(parents=True)
+    save_checkpoint(vae, TwinVAE(VAE_PRESETS["cpu"].replace(iterations=40)), {"iteration": 40, "held_out": held})
+    run_dir = tmp_path / "runs" / "scratch"
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.json").write_text(json.dumps({"vae": str(vae)}))
+    cell = homes_spec(tmp_path, transfer=True).transfer_cells()[2]
+    assert vae_errors(RunResult(cell, "scratch", run_dir, {})) == "0.0076 / 0.0164 (0.0178 / 0.0133)"
+    vae.unlink()
+    assert vae_errors(RunResult(cell, "scratch", run_dir, {})) == "-"  # a VAE not at hand is not guessed
 
 
 @pytest.mark.slow

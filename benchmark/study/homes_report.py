@@ -4,12 +4,15 @@ against the same curriculum trained in one home; and the figure of SPL against t
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from agents.perception.checkpoint import read_vae_info
+from agents.perception.errors import CheckpointError
 from agents.policy.plots import plt, save_figure
 
 from .report import PRIMARY, RunResult, episode_means
@@ -166,6 +169,7 @@ TRANSFER_HEAD = (
     "vs scratch (paired)",
     "verdict",
     "training episodes to scratch's final SPL",
+    "its VAE's held-out error, rgb / depth (the mean image's)",
 )
 
 
@@ -185,6 +189,19 @@ def episodes_to_level(run: RunResult, level: float | None) -> int | None:
     if level is None or not h or not h.get("spl") or run.final_stage is None:
         return None
     return episodes_to_success(h["episode"], h["spl"], h["stage"], run.final_stage, threshold=level)
+
+
+def vae_errors(run: RunResult) -> str:
+    """The held-out rgb / depth errors of the VAE whose latents the run's policy reads, beside those of the
+    views' mean image (a part no better than it carries little); '-' when the run's VAE is not at hand."""
+    try:
+        vae = json.loads((Path(run.run_dir) / "config.json").read_text())["vae"]
+        held = read_vae_info(vae)["held_out"]
+        errors = [held[f"{part}_mse"] for part in ("rgb", "depth")]
+        means = [held[f"{part}_mean_image_mse"] for part in ("rgb", "depth")]
+    except (TypeError, OSError, KeyError, ValueError, CheckpointError):
+        return "-"
+    return "{:.4f} / {:.4f} ({:.4f} / {:.4f})".format(*errors, *means)
 
 
 def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
@@ -208,6 +225,7 @@ def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[st
                 "reference" if cell.label == scratch else (str(paired) if paired else "-"),
                 paired.verdict("scratch") if paired else "-",
                 "-" if not runs or level is None else (f"{reached:,}" if reached is not None else "not reached"),
+                vae_errors(runs[0]) if runs else "-",
             ]
         )
     return rows
@@ -225,6 +243,7 @@ def transfer_section(spec: StudySpec, results: Sequence[RunResult]) -> list[str]
         "budget, seed "
         f"{spec.seeds[0]}. Training episodes to scratch's final SPL: the first training episode at which the "
         f"running SPL over {EFFICIENCY_WINDOW} final-goal episodes reaches scratch's over its last "
-        f"{EFFICIENCY_WINDOW}."
+        f"{EFFICIENCY_WINDOW}. The runs read different VAEs (TL-SWP's fine-tuned from its source's, scratch's "
+        "trained there), so the last column shows how much of the views each one's latents carry."
     )
     return [text, markdown_table(TRANSFER_HEAD, transfer_rows(spec, results))]
