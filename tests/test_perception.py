@@ -322,3 +322,15 @@ def test_a_vae_no_better_than_the_mean_image_is_named(trained):
     bad = {"rgb_mse": 0.007, "rgb_mean_image_mse": 0.017, "depth_mse": 0.0164, "depth_mean_image_mse": 0.0133}
     (line,) = unlearnt(bad, 600)
     assert "depth error 0.0164 is no better than the mean image's 0.0133 after 600 iterations" in line
+
+
+def test_a_fine_tuned_vae_names_its_source_under_the_data_root_only(tmp_path):
+    from agents.perception.train import source_info
+
+    for rel in ("scenes/home-0/vae/cpu.safetensors", "vaes/cpu-home-0-3.safetensors"):
+        path = tmp_path / "my-data-root" / rel
+        path.parent.mkdir(parents=True)
+        path.write_bytes(b"weights")
+        info = source_info(path)
+        assert info["init"] == rel.removeprefix("scenes/") and info["init_sha256"] == sha256_file(path)
+    assert source_info(None) == {"init": None}

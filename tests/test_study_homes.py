@@ -240,6 +240,9 @@ def test_a_smoke_homes_study_trains_one_and_two_homes_and_ranks_them_on_the_benc
     tl2 = json.loads((root / "runs" / "pointnav_tl-swp10-quantico-3-smoke-s0-from-x2" / "config.json").read_text())
     assert tl2["init"].startswith(str(run_two / "checkpoints"))
     assert tl2["vae"].endswith("quantico-3/vae/smoke-from-smoke-quantico-1-2.safetensors")
+    from agents.perception.checkpoint import read_vae_info
+
+    assert read_vae_info(tl2["vae"])["init"] == "vaes/smoke-quantico-1-2.safetensors"  # not the data root's name
 
 
 def test_the_archive_keeps_each_home_sets_vae_before_its_caches_are_built(tmp_path, monkeypatch):

@@ -126,12 +126,13 @@ def train_vae(
 
 
 def source_info(init: str | Path | None) -> dict[str, str | None]:
-    """What a fine-tuned VAE's checkpoint records of the VAE it started from: its file under the scenes
-    (``SCENE/vae/FILE``, never a machine's path) and its sha256."""
+    """What a fine-tuned VAE's checkpoint records of the VAE it started from: its file under the data root
+    (a scene's ``SCENE/vae/FILE``, a home set's ``vaes/FILE``; never a machine's path) and its sha256."""
     if not init:
         return {"init": None}
     path = Path(init)
-    return {"init": "/".join(path.parts[-3:]), "init_sha256": sha256_file(path)}
+    kept = 2 if path.parent.name == "vaes" else 3  # a home set's VAE: not the data root's folder name
+    return {"init": "/".join(path.parts[-kept:]), "init_sha256": sha256_file(path)}
 
 
 def train_vae_on_homes(bundles: list[SceneBundle], cfg: VAEConfig, out: Path, progress: bool = True) -> TrainResult:
