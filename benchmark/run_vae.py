@@ -21,6 +21,7 @@ from tqdm import tqdm
 from agents.perception import TwinEncoder, collect, make_config, read_vae_info, train_vae, train_vae_on_homes, vae_path
 from agents.perception.checkpoint import unfinished
 from agents.perception.resume import discard_resume_state
+from agents.perception.train import unlearnt
 from astarnav_core.errors import AstarNavError
 from benchmark.presets import ExperimentPreset
 from benchmark.scene_spec import scenes_label
@@ -65,7 +66,9 @@ def prepare_vae(
     if needs_training(path, rebuild):
         cfg = make_config(preset.vae_preset, **preset.vae_overrides.given())
         collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
-        train_vae(bundle, cfg, out=path, init=source)
+        train_vae(bundle, cfg, out=path, init=source)  # warns of a part it did not learn
+    else:
+        warn_unlearnt(path)
     encoder = load_checked(path, preset)
     if encoder.config.scene_sha256 and encoder.config.scene_sha256 != bundle.sha256:
         raise AstarNavError(
@@ -87,6 +90,16 @@ def needs_training(path: Path, rebuild: bool) -> bool:
     if why:
         tqdm.write(f"VAE {path}: {why}; training it again")
     return bool(why)
+
+
+def warn_unlearnt(path: Path) -> list[str]:
+    """Warn (and return the lines) when the trained VAE a run is about to read learnt a part no better than the
+    mean image, as its training did: every run on it inherits latents that carry little of that part."""
+    info = read_vae_info(path)
+    lines = [f"warning: VAE {path}: {line}" for line in unlearnt(info.get("held_out") or {}, info.get("iteration", 0))]
+    for line in lines:
+        tqdm.write(line)
+    return lines
 
 
 def load_checked(path: Path, preset: ExperimentPreset) -> TwinEncoder:
@@ -132,6 +145,8 @@ def prepare_shared_vae(
         for bundle in bundles:
             collect(bundle, cfg.width, cfg.points, seed=cfg.seed)
         train_vae_on_homes(bundles, cfg, path)
+    else:
+        warn_unlearnt(path)
     diff = homes_difference(list(read_vae_info(path).get("homes") or []), bundles)
     if diff:
         raise VAEHomesMismatch(

@@ -315,13 +315,22 @@ def test_checkpoint_of_an_interrupted_training_is_refused(home, trained, tmp_pat
     assert needs_training(tmp_path / "missing.safetensors", rebuild=False)
 
 
-def test_a_vae_no_better_than_the_mean_image_is_named(trained):
+def test_a_vae_no_better_than_the_mean_image_is_named(trained, home, tmp_path):
+    """At training, and again for each run that reads it afterwards (``run_vae.warn_unlearnt``)."""
+    from agents.perception import TwinVAE, save_checkpoint
     from agents.perception.train import unlearnt
+    from benchmark.run_vae import warn_unlearnt
 
     assert unlearnt(trained[1].held_out, 600) == []  # the trained one learnt both parts
     bad = {"rgb_mse": 0.007, "rgb_mean_image_mse": 0.017, "depth_mse": 0.0164, "depth_mean_image_mse": 0.0133}
     (line,) = unlearnt(bad, 600)
     assert "depth error 0.0164 is no better than the mean image's 0.0133 after 600 iterations" in line
+    assert warn_unlearnt(trained[1].checkpoint) == []
+    cfg = make_config("cpu", **{**TINY, "iterations": 600})
+    stuck = tmp_path / "stuck.safetensors"
+    save_checkpoint(stuck, TwinVAE(cfg), {"scene": home.name, "iteration": 600, "held_out": bad})
+    (warned,) = warn_unlearnt(stuck)
+    assert warned.startswith(f"warning: VAE {stuck}: its held-out depth error 0.0164") and "600 iterations" in warned
 
 
 def test_a_fine_tuned_vae_names_its_source_under_the_data_root_only(tmp_path):
