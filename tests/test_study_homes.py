@@ -190,6 +190,11 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
     first = next(k for k in range(200, 401) if np.mean(np.linspace(0.0, 0.9, 400)[k - 200 : k]) >= level)
     assert rows["tl-swp10 x4"][6] == f"{first:,}" and int(rows["tl-swp10 x4"][6]) < int(rows["scratch-swp10"][6])
     assert rows["tl-swp10 x4"][7] == "-"  # no run folder at hand: its VAE is not named
+    from benchmark.study.homes_report import transfer_section
+
+    (line,) = transfer_section(spec, [tl1, tl4, scratch])[2:]  # scratch-pointnav not finished: no line of it
+    assert line.startswith("tl-swp10 x4 against tl-swp10 x1 (paired): +0.400 [+0.400, +0.400], p = ")
+    assert line.endswith(", beats tl-swp10 x1.")
 
 
 def test_the_transfer_table_shows_each_runs_vae_against_the_mean_image(tmp_path):

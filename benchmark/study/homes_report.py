@@ -233,7 +233,7 @@ def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[st
 
 def transfer_section(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
     """The transfer's paragraph and table (markdown)."""
-    from .report import markdown_table
+    from .report import markdown_table, transfer_against_pointnav
 
     there = spec.transfer_cells()[-1].scene
     text = (
@@ -246,4 +246,22 @@ def transfer_section(spec: StudySpec, results: Sequence[RunResult]) -> list[str]
         f"{EFFICIENCY_WINDOW}. The runs read different VAEs (TL-SWP's fine-tuned from its source's, scratch's "
         "trained there), so the last column shows how much of the views each one's latents carry."
     )
-    return [text, markdown_table(TRANSFER_HEAD, transfer_rows(spec, results))]
+    return [
+        text,
+        markdown_table(TRANSFER_HEAD, transfer_rows(spec, results)),
+        *transfer_against_pointnav(spec, results),
+        *transfer_between_counts(spec, results),
+    ]
+
+
+def transfer_between_counts(spec: StudySpec, results: Sequence[RunResult]) -> list[str]:
+    """TL-SWP from the most training homes against TL-SWP from the fewest, on the same test episodes (does a
+    policy of many homes transfer better than one of a single home?), when both finished."""
+    tls = [c for c in spec.transfer_cells() if c.init_from]
+    if len(tls) < 2:
+        return []
+    few, many = tls[0], tls[-1]
+    paired = _paired([r for r in results if r.cell == many], [r for r in results if r.cell == few])
+    return (
+        [] if paired is None else [f"{many.label} against {few.label} (paired): {paired}, {paired.verdict(few.label)}."]
+    )
