@@ -190,6 +190,9 @@ def test_transfer_fine_tunes_the_smallest_and_largest_counts_in_a_home_none_trai
     first = next(k for k in range(200, 401) if np.mean(np.linspace(0.0, 0.9, 400)[k - 200 : k]) >= level)
     assert rows["tl-swp10 x4"][6] == f"{first:,}" and int(rows["tl-swp10 x4"][6]) < int(rows["scratch-swp10"][6])
     assert rows["tl-swp10 x4"][7] == "-"  # no run folder at hand: its VAE is not named
+    tl4.history = {**history(0.9), "spl": [0.9] * 400}  # at scratch's level from its first goal-alone episodes
+    rows = {r[0]: r for r in transfer_rows(spec, [tl1, tl4, scratch])}
+    assert rows["tl-swp10 x4"][6] == "200 (at once: its first 200 goal-alone episodes)"
     from benchmark.study.homes_report import transfer_section
 
     (line,) = transfer_section(spec, [tl1, tl4, scratch])[2:]  # scratch-pointnav not finished: no line of it

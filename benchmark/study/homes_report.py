@@ -204,6 +204,26 @@ def vae_errors(run: RunResult) -> str:
     return "{:.4f} / {:.4f} ({:.4f} / {:.4f})".format(*errors, *means)
 
 
+def first_full_window(run: RunResult, window: int = EFFICIENCY_WINDOW) -> int | None:
+    """The training episode that completes ``run``'s first ``window`` final-goal episodes: the earliest answer
+    ``episodes_to_level`` can give, which the curriculum's schedule sets (SWP-10 gives the goal alone from
+    episode 20 000 at the cpu budget)."""
+    h = run.history
+    if not h or not h.get("stage") or run.final_stage is None:
+        return None
+    final = [e for e, s in zip(h["episode"], h["stage"], strict=True) if s == run.final_stage]
+    return int(final[window - 1]) if len(final) >= window else None
+
+
+def reached_text(run: RunResult, reached: int | None) -> str:
+    """``episodes_to_level``'s answer for the table, saying when it is the first one the schedule allows."""
+    if reached is None:
+        return "not reached"
+    if reached == first_full_window(run):
+        return f"{reached:,} (at once: its first {EFFICIENCY_WINDOW} goal-alone episodes)"
+    return f"{reached:,}"
+
+
 def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[str]]:
     """TL-SWP from each home count's best SWP-10 run, SWP-10 and plain PointNav from scratch, in the home none
     trained in; each paired with SWP-10 from scratch."""
@@ -224,7 +244,7 @@ def transfer_rows(spec: StudySpec, results: Sequence[RunResult]) -> list[list[st
                 f"{runs[0].test.get('success', float('nan')):.3f}" if runs else "-",
                 "reference" if cell.label == scratch else (str(paired) if paired else "-"),
                 paired.verdict("scratch") if paired else "-",
-                "-" if not runs or level is None else (f"{reached:,}" if reached is not None else "not reached"),
+                "-" if not runs or level is None else reached_text(runs[0], reached),
                 vae_errors(runs[0]) if runs else "-",
             ]
         )
