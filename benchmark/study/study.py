@@ -200,8 +200,8 @@ def _run_phase(
 ) -> list[str]:
     """Prepare the shared inputs of the unfinished cells' scenes, then run them, calling ``keep`` (the
     archive's update) after each finished run and ``keep_progress`` (the unfinished runs') every few minutes;
-    returns failure messages. While a set's last runs leave a core
-    idle, the next set's inputs (``then``'s after the last set: the next phase's) are prepared on it."""
+    returns failure messages. While a set's last runs leave a core idle, the next set's inputs (``then``'s after
+    the last set: the next phase's) are prepared on it."""
     todo = [c for c in cells if c.status != "done"]
     tqdm.write(
         f"study {spec.name}: {len(cells)} runs, {len(cells) - len(todo)} finished, "
