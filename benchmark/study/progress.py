@@ -30,6 +30,14 @@ def progress_path(archive: Path, name: str) -> Path:
     return Path(archive) / PROGRESS_DIR / name
 
 
+def _write_run(dest: Path, config: dict, checkpoint: Path, overwrite: bool = False) -> None:
+    """A run folder of ``config`` and ``checkpoint`` alone (in ``checkpoints/``), written atomically."""
+    with atomic_dir(dest, "run", overwrite=overwrite) as tmp:
+        write_json(tmp / "config.json", config)
+        (tmp / "checkpoints").mkdir()
+        shutil.copy2(checkpoint, tmp / "checkpoints" / checkpoint.name)
+
+
 def save_progress(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Cell]) -> list[str]:
     """Keep each started, unfinished run's config and newest checkpoint (when newer than the one kept); drop the
     progress of a run the archive holds finished. Returns one line per run saved."""
@@ -43,10 +51,7 @@ def save_progress(archive: Path, spec: StudySpec, root: Path, cells: Iterable[Ce
         last = latest_checkpoint(run_dir / "checkpoints") if (run_dir / "config.json").is_file() else None
         if last is None or (run_dir / "metrics.json").is_file() or (dest / "checkpoints" / last.name).is_file():
             continue  # not started, finished (archived by ``save_run``), or kept already
-        with atomic_dir(dest, "run", overwrite=True) as tmp:
-            write_json(tmp / "config.json", portable_run_json(run_dir / "config.json", root))
-            (tmp / "checkpoints").mkdir()
-            shutil.copy2(last, tmp / "checkpoints" / last.name)
+        _write_run(dest, portable_run_json(run_dir / "config.json", root), last, overwrite=True)
         lines.append(f"kept the progress of {name} ({last.name})")
     return lines
 
@@ -59,8 +64,5 @@ def restore_progress(archive: Path, spec: StudySpec, root: Path, cell: Cell) -> 
     last = latest_checkpoint(src / "checkpoints") if (src / "config.json").is_file() else None
     if last is None or dest.exists():
         return None
-    with atomic_dir(dest, "run") as tmp:
-        write_json(tmp / "config.json", localised(json.loads((src / "config.json").read_text()), root))
-        (tmp / "checkpoints").mkdir()
-        shutil.copy2(last, tmp / "checkpoints" / last.name)
+    _write_run(dest, localised(json.loads((src / "config.json").read_text()), root), last)
     return f"restored unfinished run {name} (resumes after {last.name})"
